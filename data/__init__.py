@@ -1,0 +1,1 @@
+"""Transition schema, shard readers/writers, torch Dataset and Lightning DataModule (planned, issue 3)."""

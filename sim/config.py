@@ -1,0 +1,122 @@
+"""Configuration of the world: one dataclass tree, mirrored by ``conf/world/``.
+
+Hydra configs are validated against these dataclasses (see
+:func:`sim.hydra_utils.world_config_from`), so a misspelt key is an error that
+names the valid keys rather than a silently ignored setting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+RENDERERS = ("tiny", "egl")
+PUSH_MODES = ("mass_scaled", "force")
+
+
+@dataclass
+class CameraConfig:
+    resolution: int = 224  # square images, as in the paper
+    fov_deg: float = 90.0
+    height_m: float = 1.5  # camera height above the floor
+    near_m: float = 0.05
+    far_m: float = 20.0
+    renderer: str = "tiny"  # "tiny": pybullet's CPU TinyRenderer; "egl": hardware OpenGL (needs a GPU)
+    shadows: bool = False
+
+
+@dataclass
+class AgentConfig:
+    radius_m: float = 0.2
+    height_m: float = 1.5  # collision cylinder height
+    start_horizon_deg: float = 30.0  # looking down a little, so objects on the floor are in view
+
+
+@dataclass
+class ActionConfig:
+    move_m: float = 0.25  # must equal the grid cell so the agent stays on cells
+    look_deg: float = 30.0
+    horizon_min_deg: float = -30.0
+    horizon_max_deg: float = 60.0
+    reach_m: float = 1.25  # visibility / push distance, horizontal from the agent's centre
+    min_visible_pixels: int = 1  # an object with fewer pixels than this is not visible
+    # The paper says "100 newtons"; the public implementation multiplies by the
+    # object's mass, so every object gets the same change of velocity. We keep
+    # that as the default ("mass_scaled") and offer the literal reading ("force").
+    push_mode: str = "mass_scaled"
+    push_force_n: float = 100.0  # per kg in mass_scaled mode
+    push_duration_s: float = 0.02  # the force acts for one Unity fixed step in AI2-THOR
+
+
+@dataclass
+class PhysicsConfig:
+    timestep_s: float = 1.0 / 120.0
+    solver_iterations: int = 20
+    settle_max_s: float = 3.0  # bound on simulated time after a push
+    settle_check_every: int = 4  # physics steps between rest checks
+    rest_linear_mps: float = 0.02
+    rest_angular_rps: float = 0.1
+    escape_margin_m: float = 0.05  # how far outside the room counts as an anomaly
+    sleeping: bool = True
+
+
+@dataclass
+class WorldConfig:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    actions: ActionConfig = field(default_factory=ActionConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    grid_m: float = 0.25
+
+    def validate(self) -> WorldConfig:
+        """Check cross-field rules; raise ValueError saying what to change."""
+        if self.camera.renderer not in RENDERERS:
+            raise ValueError(f"camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
+        if self.actions.push_mode not in PUSH_MODES:
+            raise ValueError(f"actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}")
+        if self.camera.resolution < 16:
+            raise ValueError(f"camera.resolution={self.camera.resolution} is too small; use 16 or more")
+        if abs(self.actions.move_m - self.grid_m) > 1e-9:
+            raise ValueError(
+                f"actions.move_m={self.actions.move_m} must equal grid_m={self.grid_m} so the agent stays on grid cells"
+            )
+        if not self.actions.horizon_min_deg <= self.agent.start_horizon_deg <= self.actions.horizon_max_deg:
+            raise ValueError(
+                "agent.start_horizon_deg must lie within [actions.horizon_min_deg, actions.horizon_max_deg]"
+            )
+        if self.agent.radius_m <= 0 or self.agent.radius_m >= 2 * self.grid_m:
+            raise ValueError(f"agent.radius_m={self.agent.radius_m} must be in (0, {2 * self.grid_m})")
+        return self
+
+
+CONF_DIR = __import__("pathlib").Path(__file__).resolve().parents[1] / "conf"
+
+
+def world_config_from(node) -> WorldConfig:
+    """A validated WorldConfig from a Hydra/OmegaConf node or a plain dict.
+
+    Unknown keys are an error naming the keys that exist at that level.
+    """
+    from omegaconf import OmegaConf
+    from omegaconf.errors import ConfigKeyError
+
+    schema = OmegaConf.structured(WorldConfig)
+    try:
+        merged = OmegaConf.merge(
+            schema, OmegaConf.create(OmegaConf.to_container(node) if OmegaConf.is_config(node) else node)
+        )
+    except ConfigKeyError as err:
+        parent = err.full_key.rpartition(".")[0]
+        valid = OmegaConf.select(schema, parent) if parent else schema
+        raise ValueError(
+            f"unknown world setting {err.full_key!r}; valid keys here: {', '.join(valid.keys())}"
+        ) from None
+    return OmegaConf.to_object(merged).validate()
+
+
+def compose(config_name: str, overrides: list[str] = ()):
+    """Compose a config from ``conf/`` with Hydra overrides, outside ``@hydra.main``."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return hydra_compose(config_name=config_name, overrides=list(overrides))

@@ -1,0 +1,38 @@
+import numpy as np
+import pytest
+
+from sim.config import WorldConfig
+from sim.scenes import FurnitureItem, SceneSpec
+from sim.shapes import BOX, BodyDesign, Part
+from sim.world import World
+
+
+def block(x0, y0, x1, y1, height=1.0) -> FurnitureItem:
+    """A static box standing on the floor over a plan rectangle."""
+    design = BodyDesign(parts=(Part(BOX, (x1 - x0, y1 - y0, height), (0.0, 0.0, height / 2), (0.5, 0.5, 0.5, 1.0)),))
+    return FurnitureItem("block", (x0 + x1) / 2, (y0 + y1) / 2, 0.0, (x0, y0, x1, y1), design)
+
+
+def room(name="test_room", width=4.0, depth=3.0, furniture=(), notch=None) -> SceneSpec:
+    """A hand-made room for tests with known geometry."""
+    grey = (0.8, 0.8, 0.8, 1.0)
+    return SceneSpec(name, "kitchen", "train", width, depth, notch, grey, grey, tuple(furniture))
+
+
+@pytest.fixture
+def small_config() -> WorldConfig:
+    cfg = WorldConfig()
+    cfg.camera.resolution = 96
+    return cfg
+
+
+@pytest.fixture
+def world(small_config):
+    w = World(small_config)
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(0)
