@@ -45,10 +45,8 @@ def camera_rotation(yaw: float, horizon: float) -> np.ndarray:
     looking down.
     """
     cy, sy, ch, sh = math.cos(yaw), math.sin(yaw), math.cos(horizon), math.sin(horizon)
-    forward = np.array([cy * ch, sy * ch, -sh])
-    right = np.array([sy, -cy, 0.0])
-    down = np.cross(forward, right)
-    return np.stack([right, down, forward], axis=1)
+    # columns: right, down = forward x right, forward
+    return np.array([[sy, -sh * cy, cy * ch], [-cy, -sh * sy, sy * ch], [0.0, -ch, -sh]])
 
 
 def camera_pose(x: float, y: float, yaw: float, horizon: float, height: float) -> np.ndarray:

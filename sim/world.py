@@ -100,6 +100,9 @@ class World:
         self._look_steps = 0
         self._obs: Observation | None = None
         self._seg_lut = np.zeros(1, dtype=np.int32)
+        self._poses: np.ndarray | None = None  # object poses and bounds, cached while nothing moves
+        self._aabbs: np.ndarray | None = None
+        self._camera_key = None
         self.anomaly_count = 0
 
     # ------------------------------------------------------------ setup ----
@@ -130,7 +133,8 @@ class World:
         self._seg_lut = np.zeros(1, dtype=np.int32)
         self._static_aabbs = [pb.getAABB(b, physicsClientId=c) for b in self.scene.static_bodies[1:]]
         self.grid = NavGrid(self._static_free(spec), cfg.grid_m)
-        self._obs = None
+        self._camera_key = None
+        self._objects_changed()
 
     def _static_free(self, spec: SceneSpec) -> np.ndarray:
         nx, ny = int(round(spec.width / self.config.grid_m)), int(round(spec.depth / self.config.grid_m))
@@ -179,6 +183,7 @@ class World:
             raise ValueError(f"cannot spawn {category} v{variant} at ({x:.2f}, {y:.2f}): the place is not free floor")
         obj = MovableObject(len(self.objects) + 1, body, spec)
         self.objects.append(obj)
+        self._objects_changed()
         lut = np.zeros(max(body, int(self._seg_lut.size) - 2) + 2, dtype=np.int32)
         lut[: self._seg_lut.size] = self._seg_lut
         lut[body + 1] = obj.id
@@ -198,6 +203,7 @@ class World:
 
     def _remove_last_object(self) -> None:
         obj = self.objects.pop()
+        self._objects_changed()
         pb.removeBody(obj.body, physicsClientId=self.client)
         self._seg_lut[obj.body + 1] = 0
 
@@ -270,6 +276,12 @@ class World:
         )
 
     # ------------------------------------------------------------ state ----
+    def _objects_changed(self) -> None:
+        """Drop everything derived from object poses (after physics ran)."""
+        self._poses = None
+        self._aabbs = None
+        self._obs = None
+
     @property
     def agent_pose(self) -> AgentPose:
         x, y = self.grid.center(*self._cell)
@@ -278,8 +290,12 @@ class World:
 
     @property
     def camera_pose(self) -> np.ndarray:
-        a = self.agent_pose
-        return camera_pose(a.x, a.y, a.yaw, a.horizon, self.config.camera.height_m)
+        key = (self._cell, self._yaw_quarters, self._look_steps)
+        if key != self._camera_key:
+            a = self.agent_pose
+            self._camera = camera_pose(a.x, a.y, a.yaw, a.horizon, self.config.camera.height_m)
+            self._camera_key = key
+        return self._camera.copy()
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -288,11 +304,15 @@ class World:
 
     def object_poses(self) -> np.ndarray:
         """(N, 7): position and quaternion (x, y, z, w) of each object, in id order."""
-        poses = np.zeros((len(self.objects), 7))
-        for k, obj in enumerate(self.objects):
-            pos, quat = pb.getBasePositionAndOrientation(obj.body, physicsClientId=self.client)
-            poses[k, :3], poses[k, 3:] = pos, quat
-        return poses
+        if self._poses is None:
+            poses = np.zeros((len(self.objects), 7))
+            aabbs = np.zeros((len(self.objects), 2, 3))
+            for k, obj in enumerate(self.objects):
+                pos, quat = pb.getBasePositionAndOrientation(obj.body, physicsClientId=self.client)
+                poses[k, :3], poses[k, 3:] = pos, quat
+                aabbs[k] = pb.getAABB(obj.body, physicsClientId=self.client)
+            self._poses, self._aabbs = poses, aabbs
+        return self._poses.copy()
 
     def category_map(self, segmentation: np.ndarray) -> np.ndarray:
         """Per-pixel category index + 1 (0 = no movable object) from a segmentation image."""
@@ -312,14 +332,11 @@ class World:
 
     def object_distances(self) -> np.ndarray:
         """(N,) horizontal distance from the agent's centre to each object's bounding box."""
-        a = self.agent_pose
-        out = np.empty(len(self.objects))
-        for k, obj in enumerate(self.objects):
-            lo, hi = pb.getAABB(obj.body, physicsClientId=self.client)
-            dx = max(lo[0] - a.x, 0.0, a.x - hi[0])
-            dy = max(lo[1] - a.y, 0.0, a.y - hi[1])
-            out[k] = math.hypot(dx, dy)
-        return out
+        self.object_poses()  # refreshes the cached bounds
+        x, y = self.grid.center(*self._cell)
+        lo, hi = self._aabbs[:, 0, :2], self._aabbs[:, 1, :2]
+        gap = np.maximum(np.maximum(lo - (x, y), 0.0), (x, y) - hi)
+        return np.hypot(gap[:, 0], gap[:, 1])
 
     def visible_objects(self, observation: Observation | None = None) -> np.ndarray:
         """(N,) bool: seen in the image and within ``actions.reach_m``."""
@@ -403,6 +420,7 @@ class World:
         anomalies = self._anomalies(settled)
         if anomalies:
             pb.restoreState(stateId=state, physicsClientId=c)
+            self._objects_changed()
             pb.removeState(state, physicsClientId=c)
             self.anomaly_count += 1
             return False, "physics anomaly; push rolled back", target.id, anomalies, steps
@@ -417,6 +435,7 @@ class World:
         c = self.client
         max_steps = int(math.ceil(p.settle_max_s / p.timestep_s))
         steps = 0
+        self._objects_changed()
         while steps < max_steps:
             for _ in range(p.settle_check_every):
                 pb.stepSimulation(physicsClientId=c)
