@@ -123,18 +123,30 @@ def contact_sheet(world: World) -> np.ndarray:
     return np.hstack(panels)
 
 
+def open_view(world: World) -> tuple[tuple[float, float], float]:
+    """The free cell and heading that look at the most open floor 0.5-2 m ahead."""
+    grid = world.grid
+    free = np.argwhere(grid.free())
+    centres = (free + 0.5) * grid.cell
+    best, best_score = None, -1.0
+    for x, y in centres:
+        for q in range(4):
+            yaw = q * math.pi / 2
+            rel = centres - (x, y)
+            along = rel @ (math.cos(yaw), math.sin(yaw))
+            across = rel @ (-math.sin(yaw), math.cos(yaw))
+            score = np.sum((along > 0.5) & (along < 2.0) & (np.abs(across) < along))
+            if score > best_score:
+                best, best_score = ((float(x), float(y)), yaw), score
+    return best
+
+
 def build_demo_world(cfg) -> World:
     """Load the scene, place the agent and spawn objects in front of it."""
     world = World(world_config_from(cfg.world))
     world.load_scene(cfg.scene)
     rng = np.random.default_rng(cfg.seed)
-    grid = world.grid
-    free = np.argwhere(grid.free())
-    # Start where there is most open floor, looking at the centre of the room.
-    centre = np.array([world.scene.spec.width, world.scene.spec.depth]) / 2
-    cells = free[np.argsort(np.linalg.norm((free + 0.5) * grid.cell - centre, axis=1))]
-    x, y = grid.center(*cells[min(len(cells) - 1, 6)])
-    yaw = round(math.atan2(centre[1] - y, centre[0] - x) / (math.pi / 2)) * math.pi / 2
+    (x, y), yaw = open_view(world)
     world.place_agent(x, y, yaw)
     ahead = (x + 1.0 * math.cos(yaw), y + 1.0 * math.sin(yaw))
     world.spawn_random_objects(cfg.objects, rng, variants=list(cfg.variants), near=ahead, max_distance=1.5)
@@ -148,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--out", default=None, help="PNG to write (default view.png)")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. world.camera.resolution=128 objects=8")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     overrides = list(args.overrides)
     if args.scene and "=" in args.scene:  # only overrides were given
         overrides.insert(0, args.scene)
