@@ -410,7 +410,7 @@ class World:
         if cfg.push_mode == "force":
             delta_v /= target.spec.mass
         c = self.client
-        state = pb.saveState(physicsClientId=c)
+        snapshot = self._snapshot()
         poses_before = self.object_poses()
         # A sleeping body ignores a velocity change until woken.
         pb.changeDynamics(target.body, -1, activationState=pb.ACTIVATION_STATE_WAKE_UP, physicsClientId=c)
@@ -419,15 +419,35 @@ class World:
         steps, settled = self._settle()
         anomalies = self._anomalies(settled)
         if anomalies:
-            pb.restoreState(stateId=state, physicsClientId=c)
-            self._objects_changed()
-            pb.removeState(state, physicsClientId=c)
+            self._restore(snapshot)
             self.anomaly_count += 1
             return False, "physics anomaly; push rolled back", target.id, anomalies, steps
-        pb.removeState(state, physicsClientId=c)
         moved = np.abs(self.object_poses() - poses_before).max(axis=1) > 1e-5
         self._update_object_cells([o for o, m in zip(self.objects, moved) if m])
         return True, "", target.id, (), steps
+
+    def _snapshot(self) -> list[tuple]:
+        """Poses and velocities of the movable objects: everything a push can change.
+
+        (pybullet's saveState copies the whole world and costs more than the push.)
+        """
+        c = self.client
+        return [
+            (
+                *pb.getBasePositionAndOrientation(o.body, physicsClientId=c),
+                *pb.getBaseVelocity(o.body, physicsClientId=c),
+            )
+            for o in self.objects
+        ]
+
+    def _restore(self, snapshot: list[tuple]) -> None:
+        c = self.client
+        for obj, (pos, quat, lin, ang) in zip(self.objects, snapshot):
+            pb.resetBasePositionAndOrientation(obj.body, pos, quat, physicsClientId=c)
+            pb.resetBaseVelocity(obj.body, lin, ang, physicsClientId=c)
+            if self.config.physics.sleeping:
+                pb.changeDynamics(obj.body, -1, activationState=pb.ACTIVATION_STATE_SLEEP, physicsClientId=c)
+        self._objects_changed()
 
     def _settle(self) -> tuple[int, bool]:
         """Step physics until every movable object is at rest (bounded)."""

@@ -22,7 +22,7 @@ actions:
   push_force_n: 100.0
   push_duration_s: 0.02
 physics:
-  timestep_s: 0.008333333333333333
+  timestep_s: 0.016666666666666666
   solver_iterations: 20
   settle_max_s: 3.0
   settle_check_every: 4
