@@ -1,0 +1,113 @@
+"""The dataset card: a README.md in the dataset directory, written for a person."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from data.atomic import write_text_atomic
+from data.schema import FIELDS, SCHEMA_VERSION
+
+
+def _fmt_bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} GB"
+
+
+def write_card(out: Path, manifest: dict, stats: dict) -> None:
+    cfg = manifest["config"]
+    rows = manifest["rows"]
+    sizes: dict[str, int] = {}
+    for shard in manifest["shards"]:
+        for fmt, f in shard["files"].items():
+            sizes[fmt] = sizes.get(fmt, 0) + f["bytes"]
+    lines = [
+        f"# Dataset `{out.name}`",
+        "",
+        "Random-policy transitions from the pushnav pybullet world, for pretraining the Neural Interaction",
+        "Engine: each row is one step, with the observation before the action, the action and its outcome,",
+        "and the pose of every object before and after.",
+        "",
+        "## What is inside",
+        "",
+        f"- scenes: `{cfg['scenes']}`" + (f", split `{cfg['split']}` only" if cfg["split"] else ""),
+        f"- {stats['episodes']} episodes × {cfg['steps_per_episode']} steps = {rows} transitions, "
+        f"{len(manifest['shards'])} shards",
+        f"- images {cfg['resolution']}×{cfg['resolution']} (RGB, depth in metres, instance segmentation), "
+        f"Parquet image encoding `{cfg['image_encoding']}`",
+        f"- {cfg['episode']['objects_min']}–{cfg['episode']['objects_max']} movable objects per episode, "
+        "variants 1–4 in train/val scenes and 5 in test scenes",
+        "- files: " + ", ".join(f"{fmt} {_fmt_bytes(b)} ({_fmt_bytes(b / max(rows, 1))} per transition)" for fmt, b in sizes.items()),
+        f"- schema version {SCHEMA_VERSION}; code `{manifest['code_version']}`; seed {manifest['seed']}; "
+        f"created {manifest['created_utc']}",
+        "",
+        "| split | scenes | episodes | transitions |",
+        "|---|---|---|---|",
+    ]
+    for split, c in manifest["splits"].items():
+        lines.append(f"| {split} | {len(c['scenes'])} | {c['episodes']} | {c['rows']} |")
+    lines += ["", "## Actions and pushes", "", "| action | steps | succeeded | moved an object |", "|---|---|---|---|"]
+    for name, a in stats["actions"].items():
+        if a["count"]:
+            lines.append(f"| {name} | {a['count']} | {a['succeeded'] / a['count']:.0%} | {a['moved_something'] / a['count']:.0%} |")
+    lines += [
+        "",
+        f"{stats['push_steps']} push steps ({stats['push_steps'] / max(rows, 1):.0%} of all steps); "
+        f"{stats['share_of_pushes_that_moved_something']:.0%} of them moved an object by more than 1 cm.",
+        "",
+        "How far a push moved the pushed object, by category (metres):",
+        "",
+        "| category | pushes | moved | median | p90 | max |",
+        "|---|---|---|---|---|---|",
+    ]
+    for cat, d in stats["push_displacement_by_category"].items():
+        lines.append(f"| {cat} | {d['pushes']} | {d['moved_share']:.0%} | {d['median_m']:.2f} | {d['p90_m']:.2f} | {d['max_m']:.2f} |")
+    lines += [
+        "",
+        "## Files",
+        "",
+        "- `parquet/shard-NNNNN.parquet`: the training store, one row per transition (columns below).",
+        "- `mcap/shard-NNNNN.mcap`: the same transitions for inspection: open in Foxglove (File → Open local file);",
+        "  topics `/camera/rgb`, `/camera/depth`, `/camera/segmentation`, `/camera/calibration`, `/tf`",
+        "  (world → agent → camera, world → object_K), `/objects`, and `/transition` (JSON: action and task fields).",
+        "- `manifest.json`: schema version, the full config, code version, seeds, per shard its rows, bytes and sha256.",
+        "- `stats.json`: per-field statistics, the action histogram, push displacements per category.",
+        "- `shards/`: per-shard records of completion (what the collector's resume checks).",
+        "",
+        "## Loading",
+        "",
+        "```python",
+        "import pyarrow.dataset as ds            # no project code needed",
+        f"table = ds.dataset('{out}/parquet').to_table(columns=['scene', 'action', 'pose_before', 'pose_after'])",
+        "",
+        "from data.dataset import TransitionDataset  # decoded images and tensors",
+        f"sample = TransitionDataset('{out}', split='train')[0]",
+        "```",
+        "",
+        "Check integrity with `python -m data.validate DIR`; look at samples with `python -m data.inspect DIR`.",
+        "",
+        "## Columns",
+        "",
+        "| column | type | shape | meaning |",
+        "|---|---|---|---|",
+    ]
+    for f in FIELDS:
+        shape = "×".join(map(str, f.shape)) if f.shape else "scalar"
+        lines.append(f"| `{f.name}` | {f.dtype if f.kind != 'image' else 'bytes (' + f.dtype + ')'} | {shape} | {f.doc} |")
+    lines += [
+        "",
+        "Image bytes: `raw` is the array's bytes, row-major little-endian, shape from the file metadata",
+        "(`pushnav.image_height`, `pushnav.image_width`); `png` stores rgb and segmentation as PNG, depth raw.",
+        "",
+        "## How it was made",
+        "",
+        "```bash",
+        f"python -m collect --scenes {cfg['scenes']} episodes_per_scene={cfg['episodes_per_scene']} "
+        f"steps_per_episode={cfg['steps_per_episode']} resolution={cfg['resolution']} seed={cfg['seed']}",
+        "```",
+        "",
+        "The full resolved configuration is in `manifest.json` under `config`.",
+    ]
+    write_text_atomic(out / "README.md", "\n".join(lines) + "\n")
