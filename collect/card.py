@@ -39,7 +39,10 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         f"Parquet image encoding `{cfg['image_encoding']}`",
         f"- {cfg['episode']['objects_min']}–{cfg['episode']['objects_max']} movable objects per episode, "
         "variants 1–4 in train/val scenes and 5 in test scenes",
-        "- files: " + ", ".join(f"{fmt} {_fmt_bytes(b)} ({_fmt_bytes(b / max(rows, 1))} per transition)" for fmt, b in sizes.items()),
+        "- files: "
+        + ", ".join(
+            f"{fmt} {_fmt_bytes(b)} ({_fmt_bytes(b / max(rows, 1))} per transition)" for fmt, b in sizes.items()
+        ),
         f"- schema version {SCHEMA_VERSION}; code `{manifest['code_version']}`; seed {manifest['seed']}; "
         f"created {manifest['created_utc']}",
         "",
@@ -51,7 +54,10 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
     lines += ["", "## Actions and pushes", "", "| action | steps | succeeded | moved an object |", "|---|---|---|---|"]
     for name, a in stats["actions"].items():
         if a["count"]:
-            lines.append(f"| {name} | {a['count']} | {a['succeeded'] / a['count']:.0%} | {a['moved_something'] / a['count']:.0%} |")
+            lines.append(
+                f"| {name} | {a['count']} | {a['succeeded'] / a['count']:.0%} "
+                f"| {a['moved_something'] / a['count']:.0%} |"
+            )
     lines += [
         "",
         f"{stats['push_steps']} push steps ({stats['push_steps'] / max(rows, 1):.0%} of all steps); "
@@ -63,7 +69,10 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         "|---|---|---|---|---|---|",
     ]
     for cat, d in stats["push_displacement_by_category"].items():
-        lines.append(f"| {cat} | {d['pushes']} | {d['moved_share']:.0%} | {d['median_m']:.2f} | {d['p90_m']:.2f} | {d['max_m']:.2f} |")
+        lines.append(
+            f"| {cat} | {d['pushes']} | {d['moved_share']:.0%} | {d['median_m']:.2f} "
+            f"| {d['p90_m']:.2f} | {d['max_m']:.2f} |"
+        )
     lines += [
         "",
         "## Files",
@@ -72,7 +81,8 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         "- `mcap/shard-NNNNN.mcap`: the same transitions for inspection: open in Foxglove (File → Open local file);",
         "  topics `/camera/rgb`, `/camera/depth`, `/camera/segmentation`, `/camera/calibration`, `/tf`",
         "  (world → agent → camera, world → object_K), `/objects`, and `/transition` (JSON: action and task fields).",
-        "- `manifest.json`: schema version, the full config, code version, seeds, per shard its rows, bytes and sha256.",
+        "- `manifest.json`: schema version, the full config, code version, seeds,",
+        "  and per shard its rows, bytes and sha256.",
         "- `stats.json`: per-field statistics, the action histogram, push displacements per category.",
         "- `shards/`: per-shard records of completion (what the collector's resume checks).",
         "",
@@ -95,7 +105,9 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
     ]
     for f in FIELDS:
         shape = "×".join(map(str, f.shape)) if f.shape else "scalar"
-        lines.append(f"| `{f.name}` | {f.dtype if f.kind != 'image' else 'bytes (' + f.dtype + ')'} | {shape} | {f.doc} |")
+        lines.append(
+            f"| `{f.name}` | {f.dtype if f.kind != 'image' else 'bytes (' + f.dtype + ')'} | {shape} | {f.doc} |"
+        )
     lines += [
         "",
         "Image bytes: `raw` is the array's bytes, row-major little-endian, shape from the file metadata",

@@ -65,7 +65,9 @@ class RandomPolicy:
     def __init__(self, config: PolicyConfig, rng: np.random.Generator):
         unknown = set(config.weights) - set(Action.__members__)
         if unknown:
-            raise ValueError(f"policy.weights: unknown actions {sorted(unknown)}; valid: {', '.join(Action.__members__)}")
+            raise ValueError(
+                f"policy.weights: unknown actions {sorted(unknown)}; valid: {', '.join(Action.__members__)}"
+            )
         w = np.array([float(config.weights.get(a.name, 0.0)) for a in Action])
         if (w < 0).any() or w.sum() <= 0:
             raise ValueError("policy.weights must be non-negative with a positive sum")

@@ -42,7 +42,11 @@ def code_version() -> str:
         pkg = "unknown"
     try:
         sha = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
         ).stdout.strip()
         dirty = subprocess.run(
             ["git", "status", "--porcelain"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
@@ -175,4 +179,7 @@ def _split_counts(sidecars, config) -> dict:
             c["episodes"] += 1
             c["rows"] += steps
             c["scenes"].add(e["scene"])
-    return {k: {"episodes": v["episodes"], "rows": v["rows"], "scenes": sorted(v["scenes"])} for k, v in sorted(counts.items())}
+    return {
+        k: {"episodes": v["episodes"], "rows": v["rows"], "scenes": sorted(v["scenes"])}
+        for k, v in sorted(counts.items())
+    }

@@ -79,11 +79,14 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
         except BaseException:
             for w in writers.values():
                 with contextlib.suppress(Exception):
-                    w.close()
+                    w.abort() if hasattr(w, "abort") else w.close()
             raise
         for w in writers.values():
             w.close()
-    files = {f: {"path": str(p.relative_to(out)), "bytes": p.stat().st_size, "sha256": sha256_of(p)} for f, p in paths.items()}
+    files = {
+        f: {"path": str(p.relative_to(out)), "bytes": p.stat().st_size, "sha256": sha256_of(p)}
+        for f, p in paths.items()
+    }
     sidecar = {
         "index": job.index,
         "fingerprint": fingerprint,
@@ -105,7 +108,8 @@ def shard_is_complete(out: Path, job: ShardJob, fmt: str, fingerprint: str, chec
         info = json.loads(side.read_text())
     except (OSError, ValueError):
         return False
-    if info.get("fingerprint") != fingerprint or set(info.get("files", {})) != set(formats_of(fmt)):
+    # a superset is fine: data.convert may have added a format since
+    if info.get("fingerprint") != fingerprint or not set(formats_of(fmt)) <= set(info.get("files", {})):
         return False
     for f in info["files"].values():
         p = out / f["path"]

@@ -75,7 +75,10 @@ class ShardStats:
             "succeeded": self.succeeded.tolist(),
             "moved_something": self.moved_something.tolist(),
             "pushes": [list(p) for p in self.pushes],
-            "fields": {k: {n: (v.tolist() if isinstance(v, np.ndarray) else v) for n, v in s.items()} for k, s in self.fields.items()},
+            "fields": {
+                k: {n: (v.tolist() if isinstance(v, np.ndarray) else v) for n, v in s.items()}
+                for k, s in self.fields.items()
+            },
         }
 
 
@@ -117,7 +120,10 @@ def merge(parts: list[dict]) -> dict:
     return {
         "rows": rows,
         "episodes": sum(p["episodes"] for p in parts),
-        "actions": {a.name: {"count": int(actions[a]), "succeeded": int(succeeded[a]), "moved_something": int(moved[a])} for a in Action},
+        "actions": {
+            a.name: {"count": int(actions[a]), "succeeded": int(succeeded[a]), "moved_something": int(moved[a])}
+            for a in Action
+        },
         "push_steps": push_steps,
         "push_steps_that_moved_something": int(moved[push_ids].sum()),
         "share_of_steps_that_moved_something": round(float(moved.sum() / max(rows, 1)), 4),

@@ -96,12 +96,15 @@ class TransitionDataset(Dataset):
         self._cache: OrderedDict = OrderedDict()
         self._cache_groups = cache_groups
         index = []  # (shard, row group, row in group)
-        for s, path in enumerate(self.paths):
+        for s in range(len(self.paths)):
             shard = self._shard(s)
             if split is None:
                 keep = np.ones(shard.num_rows, dtype=bool)
             else:
-                keep = np.asarray(shard.read_table(columns=["split"]).column("split").to_numpy(zero_copy_only=False)) == split
+                keep = (
+                    np.asarray(shard.read_table(columns=["split"]).column("split").to_numpy(zero_copy_only=False))
+                    == split
+                )
             start = 0
             for g, size in enumerate(shard.row_group_sizes):
                 rows = np.flatnonzero(keep[start : start + size])
@@ -175,7 +178,9 @@ class RowGroupShuffleSampler(Sampler[int]):
 class TransitionDataModule(L.LightningDataModule):
     """train / val / test loaders from a dataset's scene splits."""
 
-    def __init__(self, root: str | Path, batch_size: int = 32, num_workers: int = 2, max_objects: int = 16, seed: int = 0):
+    def __init__(
+        self, root: str | Path, batch_size: int = 32, num_workers: int = 2, max_objects: int = 16, seed: int = 0
+    ):
         super().__init__()
         self.root = Path(root)
         self.batch_size = batch_size

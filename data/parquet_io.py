@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from data.errors import ShardError
-from data.schema import BY_NAME, FIELDS, IMAGE_FIELDS, SCHEMA_VERSION, SchemaError, check_version
+from data.schema import BY_NAME, FIELDS, SCHEMA_VERSION, SchemaError, check_version
 
 IMAGE_ENCODINGS = ("raw", "png")
 ROW_GROUP_ROWS = 32  # small groups: the Dataset decodes one group at a time
@@ -162,7 +162,9 @@ class ParquetShard:
         try:
             check_version(kv.get("pushnav.schema_version"), str(self.path))
         except SchemaError as err:
-            raise ShardError(self.path, str(err).removeprefix(f"{self.path}: "), "re-collect it with this code") from None
+            raise ShardError(
+                self.path, str(err).removeprefix(f"{self.path}: "), "re-collect it with this code"
+            ) from None
         if self._file.schema_arrow.remove_metadata() != ARROW_SCHEMA:
             raise ShardError(self.path, "columns differ from the transition schema of this schema version")
         self.encoding = kv["pushnav.image_encoding"]
@@ -209,7 +211,9 @@ def table_to_records(table: pa.Table, encoding: str, height: int, width: int, pa
             flat = flat.flatten() if len(f.shape) > 1 else flat
             values = flat.to_numpy(zero_copy_only=False).astype(f.dtype)
             per = int(np.prod(f.shape[1:])) if len(f.shape) > 1 else 1
-            cols[f.name] = [values[a * per : b * per].reshape(-1, *f.shape[1:]) for a, b in zip(offsets[:-1], offsets[1:])]
+            cols[f.name] = [
+                values[a * per : b * per].reshape(-1, *f.shape[1:]) for a, b in zip(offsets[:-1], offsets[1:])
+            ]
     return [{name: cols[name][i] for name in cols} for i in range(n)]
 
 

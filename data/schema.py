@@ -50,7 +50,9 @@ FIELDS: tuple[Field, ...] = (
     # observation before the action
     Field("rgb", "image", "uint8", ("H", "W", 3), "RGB image before the action"),
     Field("depth", "image", "float32", ("H", "W"), "depth before the action, metres along the optical axis"),
-    Field("segmentation", "image", "uint16", ("H", "W"), "object id per pixel before the action, 0 = no movable object"),
+    Field(
+        "segmentation", "image", "uint16", ("H", "W"), "object id per pixel before the action, 0 = no movable object"
+    ),
     # agent and camera
     Field("agent_before", "vector", "float64", (4,), "agent (x, y, yaw, horizon) before, metres and radians"),
     Field("agent_after", "vector", "float64", (4,), "agent (x, y, yaw, horizon) after"),

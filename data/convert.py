@@ -1,0 +1,76 @@
+"""``python -m data.convert DATASET``: add Parquet shards made from the MCAP shards.
+
+For a dataset collected with ``format=mcap``, each MCAP shard is read (CRCs
+checked) and written as a Parquet shard with the same records; the shard's
+sidecar and the manifest are updated to list the new files. Shards that
+already have Parquet are left alone unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from collect.card import write_card
+from data.atomic import atomic_path, sha256_of, write_json_atomic
+from data.errors import ShardError
+from data.mcap_io import iter_mcap_records
+from data.parquet_io import IMAGE_ENCODINGS, ParquetShardWriter
+from data.readers import load_manifest
+
+
+def convert(root: str | Path, image_encoding: str = "raw", force: bool = False) -> int:
+    """Returns the number of shards converted."""
+    root = Path(root)
+    manifest = load_manifest(root)
+    converted = 0
+    for shard in manifest["shards"]:
+        if "mcap" not in shard["files"]:
+            raise ShardError(root / "manifest.json", f"shard {shard['index']} has no MCAP file to convert from")
+        if "parquet" in shard["files"] and not force:
+            continue
+        src = root / shard["files"]["mcap"]["path"]
+        dst = root / "parquet" / src.with_suffix(".parquet").name
+        with atomic_path(dst) as tmp:
+            with ParquetShardWriter(tmp, {"shard": shard["index"], "converted_from": src.name}, image_encoding) as w:
+                for record in iter_mcap_records(src):
+                    w.write(record)
+        if w.rows != shard["rows"]:
+            dst.unlink()
+            raise ShardError(src, f"{w.rows} records, the manifest says {shard['rows']}")
+        shard["files"]["parquet"] = {
+            "path": str(dst.relative_to(root)),
+            "bytes": dst.stat().st_size,
+            "sha256": sha256_of(dst),
+        }
+        sidecar = root / "shards" / f"{src.stem}.json"
+        if sidecar.exists():
+            info = json.loads(sidecar.read_text())
+            info["files"]["parquet"] = shard["files"]["parquet"]
+            write_json_atomic(sidecar, info)
+        converted += 1
+    if converted:
+        write_json_atomic(root / "manifest.json", manifest)
+        write_card(root, manifest, json.loads((root / "stats.json").read_text()))
+    return converted
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m data.convert", description=__doc__.split("\n\n")[0])
+    parser.add_argument("dataset")
+    parser.add_argument("--image-encoding", choices=IMAGE_ENCODINGS, default="raw")
+    parser.add_argument("--force", action="store_true", help="rewrite Parquet shards that exist already")
+    args = parser.parse_args(argv)
+    try:
+        n = convert(args.dataset, args.image_encoding, args.force)
+    except (FileNotFoundError, ShardError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"{args.dataset}: converted {n} shard(s) from MCAP to Parquet")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Read transition records from either format, shard by shard or whole datasets.
+
+Both formats give back identical records (see data.schema); which one a
+caller reads is a matter of speed (Parquet) or convenience (MCAP).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+from data.errors import ShardError
+from data.mcap_io import iter_mcap_records
+from data.parquet_io import ParquetShard
+
+FORMAT_OF_SUFFIX = {".parquet": "parquet", ".mcap": "mcap"}
+
+
+def iter_shard(path: str | Path) -> Iterator[dict]:
+    """Records of one shard, by file suffix."""
+    path = Path(path)
+    fmt = FORMAT_OF_SUFFIX.get(path.suffix)
+    if fmt == "parquet":
+        yield from ParquetShard(path)
+    elif fmt == "mcap":
+        yield from iter_mcap_records(path)
+    else:
+        raise ShardError(path, f"unknown shard type {path.suffix!r}", "expected .parquet or .mcap")
+
+
+def load_manifest(root: str | Path) -> dict:
+    root = Path(root)
+    try:
+        return json.loads((root / "manifest.json").read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(
+            f"{root} has no manifest.json: it is not a finished dataset; rerun the collect command that made it"
+        ) from None
+
+
+def shard_files(root: str | Path, fmt: str) -> list[Path]:
+    """The shard files of one format that a dataset's manifest lists, in order."""
+    root = Path(root)
+    manifest = load_manifest(root)
+    files = [root / s["files"][fmt]["path"] for s in manifest["shards"] if fmt in s["files"]]
+    if not files:
+        have = sorted({f for s in manifest["shards"] for f in s["files"]})
+        raise FileNotFoundError(f"{root} has no {fmt} shards (it has: {', '.join(have) or 'none'})")
+    return files
+
+
+def iter_dataset(root: str | Path, fmt: str = "parquet") -> Iterator[dict]:
+    """Every record of a dataset, shard by shard."""
+    for path in shard_files(root, fmt):
+        yield from iter_shard(path)
