@@ -7,21 +7,13 @@ launcher). See conf/collect.yaml.
 
 from __future__ import annotations
 
-import re
 import sys
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
+from collect.config import resolved
 from sim.config import CONF_DIR
-
-
-def _slug(text) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "+", str(text)).strip("+")
-
-
-OmegaConf.register_new_resolver("slug", _slug, replace=True)
-OmegaConf.register_new_resolver("split_suffix", lambda s: f"_{s}" if s else "", replace=True)
 
 
 def _rewrite_argv(argv: list[str]) -> list[str]:
@@ -46,12 +38,8 @@ def _rewrite_argv(argv: list[str]) -> list[str]:
 def main(cfg: DictConfig) -> None:
     from collect.run import ConfigMismatch, collect
 
-    config = OmegaConf.to_container(cfg, resolve=True)
     try:
-        from sim.config import world_config_from
-
-        world_config_from(config["world"])
-        collect(config)
+        collect(resolved(cfg))
     except (ValueError, ConfigMismatch) as err:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
