@@ -31,7 +31,9 @@ def _rewrite_argv(argv: list[str]) -> list[str]:
             arg = "scenes='" + arg.split("=", 1)[1] + "'"
         out.append(arg)
         i += 1
-    return out
+    # Hydra wants its flags before the overrides; let -m go anywhere.
+    flags = [a for a in out if a in ("-m", "--multirun")]
+    return flags + [a for a in out if a not in flags]
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="collect", version_base="1.3")

@@ -50,7 +50,7 @@ class ActionConfig:
 @dataclass
 class PhysicsConfig:
     timestep_s: float = 1.0 / 60.0  # Unity (AI2-THOR) steps at 50 Hz; slide distances match 1/120 within 1 cm
-    solver_iterations: int = 20
+    solver_iterations: int = 10
     settle_max_s: float = 3.0  # bound on simulated time after a push
     settle_check_every: int = 4  # physics steps between rest checks
     rest_linear_mps: float = 0.02

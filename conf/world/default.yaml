@@ -23,7 +23,7 @@ actions:
   push_duration_s: 0.02
 physics:
   timestep_s: 0.016666666666666666
-  solver_iterations: 20
+  solver_iterations: 10
   settle_max_s: 3.0
   settle_check_every: 4
   rest_linear_mps: 0.02
