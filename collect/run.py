@@ -12,6 +12,7 @@ import json
 import multiprocessing as mp
 import platform
 import subprocess
+import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -111,7 +112,15 @@ def collect(config: dict) -> Path:
         f"{out}: {len(plan)} shards in the plan, {len(todo_range)} selected, {skipped} already finished, "
         f"{len(todo)} to collect ({total} transitions) with {config['workers']} worker(s)"
     )
-    bar = tqdm(total=total, unit="tr", disable=not config["progress"] or total == 0, smoothing=0.1, desc="collect")
+    interactive = sys.stderr.isatty()  # in logs, a line every 10 s rather than a redraw every 0.1 s
+    bar = tqdm(
+        total=total,
+        unit="tr",
+        desc="collect",
+        disable=not config["progress"] or total == 0,
+        smoothing=0.1,
+        mininterval=0.1 if interactive else 10.0,
+    )
     try:
         if config["workers"] <= 1 or len(todo) <= 1:
             for job in todo:
