@@ -14,8 +14,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-demo: $(STAMP)  ## the main job on small defaults: a contact sheet of one scene
+demo: $(STAMP)  ## the main job on small defaults: look at a scene, collect the kitchens dataset, inspect it
 	$(BIN)/python -m sim.show kitchen_01 --out view.png
+	$(BIN)/python -m collect --scenes kitchens
+	$(BIN)/python -m data.inspect datasets/kitchens
 
 test: $(STAMP)  ## the default test suite (fast; slow tests excluded)
 	$(BIN)/python -m pytest -q
@@ -33,6 +35,7 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/sim_step.py
+	$(BIN)/python bench/collect.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
