@@ -1,0 +1,140 @@
+"""The Neural Interaction Engine (paper section 3.2, Fig. 4).
+
+For every object category slot (20) and every action (10) the NIE predicts a
+3x4 affine matrix [R | t] that moves the slot's 8 keypoints (camera frame,
+before the action) to where they will be seen after the action. Then it
+encodes the keypoint centroids before and after, attends over the object
+slots for each action and summarises each action in 64 numbers: 10 x 64 =
+640 features for the policy.
+
+Shapes: B batch, C = 20 categories, A = 10 actions, K = 8 keypoints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+NUM_CATEGORIES = 20
+NUM_ACTIONS = 10
+NUM_KEYPOINTS = 8
+
+
+@dataclass
+class NIEConfig:
+    visual_dim: int = 512  # feature from the visual encoder
+    use_visual: bool = True  # False: the paper's "NIE w/o VO" ablation
+    embed_dim: int = 64  # keypoint, category and action embeddings
+    hidden_dim: int = 64  # affine MLP width
+    state_dim: int = 64  # centroid encoding
+    summary_dim: int = 64  # per action, into the policy
+    heads: int = 4
+
+
+IDENTITY_3X4 = torch.tensor([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0]])
+
+
+class NeuralInteractionEngine(nn.Module):
+    def __init__(self, config: NIEConfig | None = None):
+        super().__init__()
+        cfg = self.config = config or NIEConfig()
+        e = cfg.embed_dim
+        self.keypoint_embed = nn.Sequential(nn.Linear(3 * NUM_KEYPOINTS, 32), nn.Tanh(), nn.Linear(32, e), nn.Tanh())
+        self.category_embed = nn.Embedding(NUM_CATEGORIES, e)
+        self.action_embed = nn.Embedding(NUM_ACTIONS, e)
+        in_dim = 3 * e + (cfg.visual_dim if cfg.use_visual else 0)  # 704 with the visual feature
+        self.affine = nn.Sequential(
+            nn.Linear(in_dim, cfg.hidden_dim),
+            nn.ReLU(),
+            nn.Linear(cfg.hidden_dim, cfg.hidden_dim),
+            nn.ReLU(),
+            nn.Linear(cfg.hidden_dim, 12),
+        )
+        # Start as the identity transform: before training the NIE predicts
+        # that nothing moves (the "static" predictor).
+        nn.init.zeros_(self.affine[-1].weight)
+        with torch.no_grad():
+            self.affine[-1].bias.copy_(IDENTITY_3X4.flatten())
+        self.state_encoder = nn.Sequential(nn.Linear(3, 32), nn.ReLU(), nn.Linear(32, cfg.state_dim), nn.ReLU())
+        token = 2 * cfg.state_dim + e
+        self.attention = nn.MultiheadAttention(token, cfg.heads, batch_first=True)
+        self.summary = nn.Sequential(nn.Linear(token, cfg.summary_dim), nn.ReLU())
+        self.out_dim = NUM_ACTIONS * cfg.summary_dim
+
+    def predict(self, keypoints: torch.Tensor, mask: torch.Tensor, visual: torch.Tensor | None = None) -> torch.Tensor:
+        """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3)."""
+        b = keypoints.shape[0]
+        kp_feat = self.keypoint_embed(keypoints.reshape(b, NUM_CATEGORIES, -1))  # B,C,E
+        cat_feat = self.category_embed.weight.expand(b, -1, -1)  # B,C,E
+        act_feat = self.action_embed.weight  # A,E
+        parts = [
+            kp_feat[:, :, None].expand(-1, -1, NUM_ACTIONS, -1),
+            cat_feat[:, :, None].expand(-1, -1, NUM_ACTIONS, -1),
+            act_feat[None, None].expand(b, NUM_CATEGORIES, -1, -1),
+        ]
+        if self.config.use_visual:
+            if visual is None:
+                raise ValueError("this NIE uses the visual feature; pass visual=(B, visual_dim)")
+            parts.insert(0, visual[:, None, None].expand(-1, NUM_CATEGORIES, NUM_ACTIONS, -1))
+        matrices = self.affine(torch.cat(parts, dim=-1)).reshape(b, NUM_CATEGORIES, NUM_ACTIONS, 3, 4)
+        rot, trans = matrices[..., :3], matrices[..., 3]
+        moved = torch.einsum("bcaij,bckj->bcaki", rot, keypoints) + trans[:, :, :, None]
+        return moved * mask[:, :, None, None, None]
+
+    def encode(self, keypoints: torch.Tensor, predicted: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """Centroids before/after -> attention over observed slots per action -> (B, A*summary_dim)."""
+        b = keypoints.shape[0]
+        s = self.state_encoder(keypoints.mean(dim=2))  # B,C,S
+        s_a = self.state_encoder(predicted.mean(dim=3))  # B,C,A,S
+        cat = self.category_embed.weight.expand(b, -1, -1)
+        tokens = torch.cat(
+            [s[:, :, None].expand(-1, -1, NUM_ACTIONS, -1), s_a, cat[:, :, None].expand(-1, -1, NUM_ACTIONS, -1)], -1
+        )
+        tokens = tokens.permute(0, 2, 1, 3).reshape(b * NUM_ACTIONS, NUM_CATEGORIES, -1)  # (B*A), C, T
+        observed = mask[:, None].expand(-1, NUM_ACTIONS, -1).reshape(b * NUM_ACTIONS, NUM_CATEGORIES)
+        # Attention needs at least one key: give empty scenes one dummy key, zeroed below.
+        any_obs = observed.any(dim=1, keepdim=True)
+        keys_ok = observed | ~any_obs
+        attended, _ = self.attention(tokens, tokens, tokens, key_padding_mask=~keys_ok, need_weights=False)
+        weights = observed.float()
+        pooled = (attended * weights[..., None]).sum(1) / weights.sum(1, keepdim=True).clamp(min=1.0)
+        return self.summary(pooled).reshape(b, -1) * any_obs.reshape(b, NUM_ACTIONS)[:, :1]
+
+    def forward(self, keypoints, mask, visual=None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns (predicted keypoints (B,C,A,K,3), features (B, 640))."""
+        mask = mask.to(keypoints.dtype)
+        predicted = self.predict(keypoints, mask, visual)
+        return predicted, self.encode(keypoints, predicted, mask.bool())
+
+
+def nie_loss(
+    predicted: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    action: torch.Tensor,
+    pushed_category: torch.Tensor,
+    valid: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """L1 on the executed action's prediction, over the objects it concerns.
+
+    predicted (B,C,A,K,3); target (B,C,K,3); mask (B,C) objects observed before
+    the action; action (B,); pushed_category (B,) the pushed object's slot or
+    -1 (for a push only that slot counts); valid (B,) False for transitions
+    that cross an episode boundary (excluded). Returns (mean absolute error
+    per coordinate, number of counted slots). Gradients reach only the
+    executed action's outputs for the counted slots.
+    """
+    b = predicted.shape[0]
+    chosen = predicted[torch.arange(b, device=predicted.device), :, action]  # B,C,K,3
+    counted = mask.bool().clone()
+    is_push = (action >= 5) & (action <= 8)
+    push_slot = torch.nn.functional.one_hot(pushed_category.clamp(min=0), NUM_CATEGORIES).bool()
+    counted = torch.where(is_push[:, None], counted & push_slot & (pushed_category[:, None] >= 0), counted)
+    if valid is not None:
+        counted &= valid.bool()[:, None]
+    n = counted.sum()
+    err = (chosen - target).abs().sum(dim=(2, 3))  # B,C summed over keypoints and xyz
+    loss = (err * counted).sum() / (n.clamp(min=1) * NUM_KEYPOINTS * 3)
+    return loss, n
