@@ -412,8 +412,10 @@ class World:
         c = self.client
         snapshot = self._snapshot()
         poses_before = self.object_poses()
-        # A sleeping body ignores a velocity change until woken.
+        # pybullet drops a velocity change on a sleeping body: wake it and let one
+        # (resting) physics step pass before the push.
         pb.changeDynamics(target.body, -1, activationState=pb.ACTIVATION_STATE_WAKE_UP, physicsClientId=c)
+        pb.stepSimulation(physicsClientId=c)
         lin, ang = pb.getBaseVelocity(target.body, physicsClientId=c)
         pb.resetBaseVelocity(target.body, list(np.asarray(lin) + [*(delta_v * direction), 0.0]), ang, physicsClientId=c)
         steps, settled = self._settle()

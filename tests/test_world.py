@@ -263,3 +263,16 @@ def test_scene_loads_and_spawn_errors(world):
         world.spawn_object("Chair", 1, (x0 + x1) / 2, (y0 + y1) / 2)
     with pytest.raises(ValueError, match="blocked"):
         world.place_agent(0.05, 0.05)
+
+
+def test_a_resting_sleeping_object_moves_on_its_first_push(world):
+    # pybullet drops a velocity change on a sleeping body; the world must wake it first
+    world.load_scene(room())
+    world.place_agent(0.375, 1.375, yaw=0.0)
+    box = world.spawn_object("Box", 1, 1.15, 1.375)
+    world.spawn_object("Apple", 1, 3.5, 0.5)  # settles the world again, putting the box to sleep
+    for _ in range(300):  # and a long rest
+        pb.stepSimulation(physicsClientId=world.client)
+    before = world.object_poses()[box - 1]
+    r = world.step(Action.PushAhead)
+    assert r.pushed_object == box and r.object_poses[box - 1, 0] - before[0] > 0.2

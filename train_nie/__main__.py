@@ -1,0 +1,92 @@
+"""``python -m train_nie data=DIR [overrides]``: pretrain the NIE on collected shards.
+
+Writes to ``out`` (default ``runs/train_nie/<dataset>``): Lightning checkpoints
+(best by validation loss, and last), CSV and TensorBoard logs, ``loss_curves.png``,
+``keypoints.png`` (true against predicted keypoints on test transitions),
+``test_metrics.json``, and ``nie.pt``, the engine for the RL stage, which is
+also copied to ``export`` (default ``checkpoints/nie/pretrained.pt``, where
+``python -m rl.train +nie=pretrained`` looks for it).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import hydra
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+from omegaconf import DictConfig, OmegaConf
+
+import collect.config  # noqa: F401  (registers the ${slug:...} resolver)
+from data.dataset import TransitionDataModule
+from data.readers import load_manifest
+from sim.config import CONF_DIR
+from train_nie.module import NIEPretraining
+from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
+
+
+def train(cfg: dict) -> dict:
+    data = Path(cfg["data"])
+    manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
+    out = Path(cfg["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(cfg["seed"], workers=True)
+    dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
+    dm.setup()
+    for split in ("train", "val"):
+        if not len(dm.datasets[split]):
+            raise ValueError(
+                f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes kitchens)"
+            )
+    model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
+    best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min", save_last=True)
+    csv_logger = CSVLogger(out, name="logs", version="")
+    trainer = L.Trainer(
+        max_epochs=cfg["max_epochs"],
+        default_root_dir=out,
+        logger=[csv_logger, TensorBoardLogger(out, name="tensorboard", version="")],
+        callbacks=[best],
+        deterministic="warn",
+        **cfg["trainer"],
+    )
+    resume = out / "checkpoints" / "last.ckpt"
+    trainer.fit(model, dm, ckpt_path=resume if resume.exists() and cfg.get("resume", True) else None)
+    model = NIEPretraining.load_from_checkpoint(best.best_model_path)
+    metrics = {}
+    if len(dm.datasets["test"]):
+        metrics = {k: float(v) for k, v in trainer.test(model, dm, verbose=False)[0].items()}
+    (out / "test_metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    if trainer.is_global_zero:
+        loss_curves(Path(csv_logger.log_dir) / "metrics.csv", out / "loss_curves.png")
+        split = "test" if len(dm.datasets["test"]) else "val"
+        samples = sample_predictions(model, dm.datasets[split], cfg["plots"]["samples"], cfg["seed"])
+        if samples:
+            keypoint_figure(samples, out / "keypoints.png")
+        export = model.export() | {"dataset": str(data), "dataset_fingerprint": manifest["fingerprint"]}
+        torch.save(export, out / "nie.pt")
+        if cfg["export"]:
+            Path(cfg["export"]).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(out / "nie.pt", cfg["export"])
+    return metrics
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="train_nie", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    config = OmegaConf.to_container(cfg, resolve=True)
+    try:
+        metrics = train(config)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    for k in sorted(metrics):
+        print(f"{k}: {metrics[k]:.4f}")
+    print(f"wrote {config['out']} and {config['export']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,106 @@
+"""The LightningModule that pretrains the NIE's affine predictor.
+
+A batch from :class:`data.dataset.TransitionDataModule` is turned into
+keypoints and their ground-truth motion on the device (vectorised, see
+``nie_models.keypoints``), the visual encoder and the NIE predict the moved
+keypoints for all actions, and the L1 loss is taken on the executed action.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import lightning as L
+import torch
+
+from nie_models.encoders import VisualEncoder
+from nie_models.keypoints import egomotion_keypoints, extract_keypoints, target_keypoints
+from nie_models.nie import NeuralInteractionEngine, NIEConfig, nie_loss
+
+NAV_ACTIONS = (0, 1, 2, 3, 4)
+PUSH_ACTIONS = (5, 6, 7, 8)
+
+
+def pushed_category(batch: dict) -> torch.Tensor:
+    """Category slot of the pushed object, -1 when nothing was pushed."""
+    idx = batch["pushed_index"]
+    cat = batch["object_category"].gather(1, idx.clamp(min=0)[:, None])[:, 0]
+    return torch.where(idx >= 0, cat, torch.full_like(cat, -1))
+
+
+class NIEPretraining(L.LightningModule):
+    def __init__(self, resolution: int, nie: dict | None = None, lr: float = 1e-3, weight_decay: float = 0.0):
+        super().__init__()
+        self.save_hyperparameters()
+        self.nie_config = NIEConfig(**(nie or {}))
+        self.encoder = VisualEncoder(resolution, self.nie_config.visual_dim) if self.nie_config.use_visual else None
+        self.nie = NeuralInteractionEngine(self.nie_config)
+
+    # ------------------------------------------------------------------ core
+    def prepare(self, batch: dict) -> dict:
+        """Keypoints, targets and the reference predictors for a batch."""
+        kp = extract_keypoints(batch)
+        return {
+            "keypoints": kp["points"],
+            "mask": kp["mask"],
+            "target": target_keypoints(batch, kp),
+            "egomotion": egomotion_keypoints(batch, kp),
+            "pushed_category": pushed_category(batch),
+            "action": batch["action"],
+        }
+
+    def forward(self, batch: dict, prepared: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        visual = self.encoder(batch["rgb"], batch["depth"]) if self.encoder is not None else None
+        return self.nie(prepared["keypoints"], prepared["mask"], visual)
+
+    def _losses(self, batch: dict, references: bool = True) -> dict:
+        """{name: (mean L1 per coordinate, counted slots)}: the loss, and with
+        ``references`` the static and ego-motion predictors and per action group."""
+        p = self.prepare(batch)
+        predicted, _ = self(batch, p)
+        args = (p["mask"], p["action"], p["pushed_category"])
+        out = {"loss": nie_loss(predicted, p["target"], *args)}
+        if not references:
+            return out
+        with torch.no_grad():
+            static = p["keypoints"][:, :, None].expand_as(predicted)
+            ego = p["egomotion"][:, :, None].expand_as(predicted)
+            out["static"] = nie_loss(static, p["target"], *args)
+            out["egomotion"] = nie_loss(ego, p["target"], *args)
+            for group, actions in (("nav", NAV_ACTIONS), ("push", PUSH_ACTIONS)):
+                sel = torch.isin(p["action"], torch.tensor(actions, device=p["action"].device))
+                for name, pred in (("nie", predicted), ("static", static), ("egomotion", ego)):
+                    out[f"{group}/{name}"] = nie_loss(pred, p["target"], *args, valid=sel)
+        return out
+
+    def training_step(self, batch, _):
+        loss, _ = self._losses(batch, references=False)["loss"]
+        self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["action"]))
+        return loss
+
+    def validation_step(self, batch, _):
+        self._log_eval("val", batch)
+
+    def test_step(self, batch, _):
+        self._log_eval("test", batch)
+
+    def _log_eval(self, split: str, batch: dict) -> None:
+        # Each value is a mean over its counted slots; weight it by that count
+        # so the epoch value is the mean over all counted slots, not over batches.
+        for name, (value, n) in self._losses(batch).items():
+            if n > 0:
+                self.log(f"{split}/{name}", value, batch_size=int(n), sync_dist=True, prog_bar=name == "loss")
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+
+    # ---------------------------------------------------------------- export
+    def export(self) -> dict:
+        """What the RL stage needs to rebuild the engine: weights and config."""
+        return {
+            "format": "pushnav-nie-1",
+            "resolution": self.hparams.resolution,
+            "nie_config": asdict(self.nie_config),
+            "nie": self.nie.state_dict(),
+            "encoder": self.encoder.state_dict() if self.encoder is not None else None,
+        }
