@@ -24,6 +24,7 @@ trainer:                  # passed to lightning.Trainer; multi-GPU / multi-node 
   strategy: auto          # e.g. ddp
   precision: 32-true
   log_every_n_steps: 10
+  enable_progress_bar: true
   gradient_clip_val: 1.0
   limit_train_batches: 1.0
   limit_val_batches: 1.0

@@ -13,6 +13,7 @@ from dataclasses import asdict
 import lightning as L
 import torch
 
+from nie_models.checkpoint import FORMAT, load_nie
 from nie_models.encoders import VisualEncoder
 from nie_models.keypoints import egomotion_keypoints, extract_keypoints, target_keypoints
 from nie_models.nie import NeuralInteractionEngine, NIEConfig, nie_loss
@@ -98,9 +99,19 @@ class NIEPretraining(L.LightningModule):
     def export(self) -> dict:
         """What the RL stage needs to rebuild the engine: weights and config."""
         return {
-            "format": "pushnav-nie-1",
+            "format": FORMAT,
             "resolution": self.hparams.resolution,
             "nie_config": asdict(self.nie_config),
             "nie": self.nie.state_dict(),
             "encoder": self.encoder.state_dict() if self.encoder is not None else None,
         }
+
+    @classmethod
+    def from_export(cls, path) -> NIEPretraining:
+        """Rebuild the module around an exported ``nie.pt``."""
+        nie, encoder, meta = load_nie(path)
+        module = cls(meta["resolution"], meta["nie_config"])
+        module.nie.load_state_dict(nie.state_dict())
+        if encoder is not None:
+            module.encoder.load_state_dict(encoder.state_dict())
+        return module

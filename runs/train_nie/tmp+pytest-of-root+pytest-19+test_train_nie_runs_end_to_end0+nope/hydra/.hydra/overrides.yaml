@@ -1,0 +1,1 @@
+- data=/tmp/pytest-of-root/pytest-19/test_train_nie_runs_end_to_end0/nope

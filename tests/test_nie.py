@@ -1,0 +1,137 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import lightning as L
+import pytest
+import torch
+
+from collect.config import collect_config
+from collect.run import collect
+from data.dataset import TransitionDataModule, TransitionDataset
+from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig, nie_loss
+from train_nie.eval import evaluate
+from train_nie.module import NIEPretraining
+
+ROOT = Path(__file__).resolve().parents[1]
+RES = 40  # the smallest the CNN takes, to keep the tests fast
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("nie") / "ds"
+    cfg = collect_config(
+        ["scenes='kitchen_02,kitchen_03,kitchen_22,kitchen_27'", "episodes_per_scene=3", "steps_per_episode=30"]
+        + [f"resolution={RES}", "format=parquet", "progress=false", f"out={out}"]
+    )
+    return collect(cfg)
+
+
+def random_inputs(b=3, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    kp = torch.randn(b, 20, 8, 3, generator=g)
+    mask = torch.rand(b, 20, generator=g) > 0.6
+    return kp * mask[..., None, None], mask
+
+
+def test_identity_initialised_nie_is_the_static_predictor():
+    kp, mask = random_inputs()
+    for use_visual in (True, False):
+        nie = NeuralInteractionEngine(NIEConfig(use_visual=use_visual))
+        visual = torch.randn(3, 512) if use_visual else None
+        predicted, features = nie(kp, mask, visual)
+        assert predicted.shape == (3, 20, NUM_ACTIONS, 8, 3) and features.shape == (3, 640)
+        torch.testing.assert_close(predicted, kp[:, :, None].expand_as(predicted), rtol=0, atol=0)
+
+
+def test_loss_ignores_unobserved_objects_and_boundary_crossing_transitions():
+    kp, mask = random_inputs(b=4)
+    mask[:, 0] = True
+    target = kp + 0.1
+    action = torch.tensor([0, 1, 2, 3])
+    predicted = kp[:, :, None].repeat(1, 1, NUM_ACTIONS, 1, 1).requires_grad_()
+    loss, n = nie_loss(predicted, target, mask, action, torch.full((4,), -1))
+    assert n == mask.sum() and loss.item() == pytest.approx(0.1, abs=1e-6)
+    # huge errors on unobserved slots or on excluded transitions change nothing
+    poisoned = target.clone()
+    poisoned[~mask] += 100.0
+    valid = torch.tensor([True, True, False, True])
+    poisoned[2] += 100.0
+    loss2, n2 = nie_loss(predicted, poisoned, mask, action, torch.full((4,), -1), valid)
+    assert n2 == mask[valid].sum() and loss2.item() == pytest.approx(0.1, abs=1e-5)
+    # and counting them would have shown
+    loss3, _ = nie_loss(predicted, poisoned, mask, action, torch.full((4,), -1))
+    assert loss3.item() > 10
+
+
+def test_gradients_reach_only_the_executed_action_of_counted_objects():
+    kp, mask = random_inputs(b=2)
+    mask[:, 3] = True
+    predicted = (kp[:, :, None].repeat(1, 1, NUM_ACTIONS, 1, 1) + 0.05).requires_grad_()
+    action = torch.tensor([0, 6])  # a move, and a push of the category-3 object
+    pushed = torch.tensor([-1, 3])
+    loss, _ = nie_loss(predicted, kp, mask, action, pushed)
+    loss.backward()
+    reached = predicted.grad.abs().sum(dim=(3, 4)) > 0  # B, C, A
+    expected = torch.zeros_like(reached)
+    expected[0, mask[0], 0] = True
+    expected[1, 3, 6] = True  # for a push only the pushed object's slot
+    assert torch.equal(reached, expected)
+
+
+def test_short_training_lowers_the_validation_loss_and_checkpoints_reload(tiny_dataset, tmp_path):
+    L.seed_everything(0)
+    dm = TransitionDataModule(tiny_dataset, batch_size=32, num_workers=0)
+    dm.setup()
+    model = NIEPretraining(RES, {}, lr=3e-3)
+    trainer = L.Trainer(max_epochs=6, logger=False, enable_checkpointing=False, enable_progress_bar=False)
+    before = trainer.validate(model, dm, verbose=False)[0]
+    assert before["val/loss"] == pytest.approx(before["val/static"], rel=1e-5)  # identity init
+    trainer.fit(model, dm)
+    after = trainer.validate(model, dm, verbose=False)[0]
+    assert after["val/loss"] < 0.8 * before["val/loss"]
+    # an exported engine and a Lightning checkpoint both reload to the same outputs
+    torch.save(model.export(), tmp_path / "nie.pt")
+    trainer.save_checkpoint(tmp_path / "m.ckpt")
+    val = TransitionDataset(tiny_dataset, "val")
+    reference = evaluate(model, val, num_workers=0)
+    for loaded in (
+        NIEPretraining.from_export(tmp_path / "nie.pt"),
+        NIEPretraining.load_from_checkpoint(tmp_path / "m.ckpt"),
+    ):
+        assert evaluate(loaded, val, num_workers=0) == reference
+
+
+def test_train_nie_runs_end_to_end(tiny_dataset, tmp_path):
+    out, export = tmp_path / "run", tmp_path / "exported" / "nie.pt"
+    args = [f"data={tiny_dataset}", f"out={out}", f"export={export}", "max_epochs=2", "num_workers=0"]
+    result = subprocess.run(
+        [sys.executable, "-m", "train_nie", *args, "trainer.enable_progress_bar=false"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    for f in (
+        "nie.pt",
+        "loss_curves.png",
+        "keypoints.png",
+        "checkpoints/best.ckpt",
+        "checkpoints/last.ckpt",
+        "logs/metrics.csv",
+        "test_metrics.json",
+    ):
+        assert (out / f).exists(), f
+    assert export.read_bytes() == (out / "nie.pt").read_bytes()
+    metrics = json.loads((out / "test_metrics.json").read_text())
+    assert {"test/loss", "test/static", "test/egomotion", "test/push/nie"} <= set(metrics)
+    bad = subprocess.run(
+        [sys.executable, "-m", "train_nie", f"data={tmp_path / 'nope'}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert bad.returncode == 2 and "not a finished dataset" in bad.stderr
