@@ -1,0 +1,3 @@
+- data=datasets/all_64
+- max_epochs=8
+- trainer.enable_progress_bar=false
