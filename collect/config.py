@@ -14,6 +14,7 @@ def _slug(text) -> str:
 
 
 OmegaConf.register_new_resolver("slug", _slug, replace=True)
+OmegaConf.register_new_resolver("basename", lambda p: __import__("pathlib").Path(str(p)).name, replace=True)
 OmegaConf.register_new_resolver("split_suffix", lambda s: f"_{s}" if s else "", replace=True)
 
 

@@ -1,7 +1,7 @@
 # python -m train_nie data=DIR [overrides]
 # Supervised pretraining of the NIE's affine predictor on collected shards.
 data: datasets/kitchens   # a dataset directory made by `python -m collect`
-out: runs/train_nie/${slug:${data}}
+out: runs/train_nie/${basename:${data}}
 export: checkpoints/nie/pretrained.pt   # where rl's +nie=pretrained loads the engine from
 seed: 0
 batch_size: 64

@@ -59,7 +59,12 @@ class NavGrid:
         if len(cells):
             np.add.at(self._blocked_count, (cells[:, 0], cells[:, 1]), 1)
         self._object_cells[object_id] = cells
-        self._fields.clear()
+        self._drop_movable_fields()
+
+    def _drop_movable_fields(self) -> None:
+        # static-layer fields stay valid: only the movable layer changed
+        for key in [k for k in self._fields if k[1]]:
+            del self._fields[key]
 
     def object_cells(self, object_id: int) -> np.ndarray:
         return self._object_cells.get(object_id, np.zeros((0, 2), dtype=np.int64))
@@ -67,7 +72,7 @@ class NavGrid:
     def clear_objects(self) -> None:
         self._object_cells.clear()
         self._blocked_count[:] = 0
-        self._fields.clear()
+        self._drop_movable_fields()
 
     # ------------------------------------------------------ distances ----
     def distance_field(self, target: tuple[int, int], with_movables: bool = False) -> np.ndarray:
@@ -102,6 +107,30 @@ class NavGrid:
         field = self.distance_field(self.cell_of(*goal), with_movables)
         i, j = self.cell_of(*start)
         return float(field[i, j]) if self.in_bounds(i, j) else float("inf")
+
+    def path(self, start: tuple[float, float], goal: tuple[float, float], with_movables: bool = False) -> list:
+        """Cells (i, j) of one shortest path from start to goal, or [] when there is none."""
+        field = self.distance_field(self.cell_of(*goal), with_movables)
+        cell = self.cell_of(*start)
+        if not self.in_bounds(*cell) or not np.isfinite(field[cell]):
+            return []
+        cells = [cell]
+        while field[cell] > 0:
+            i, j = cell
+            cell = min(((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)), key=lambda c: self._at(field, c))
+            cells.append(cell)
+        return cells
+
+    def _at(self, field: np.ndarray, cell) -> float:
+        return float(field[cell]) if self.in_bounds(*cell) else float("inf")
+
+    def nearest_free_cell(self, x: float, y: float, with_movables: bool = False) -> tuple[int, int] | None:
+        """The free cell whose centre is closest to (x, y)."""
+        free = np.argwhere(self.free(with_movables))
+        if not len(free):
+            return None
+        d = np.linalg.norm((free + 0.5) * self.cell - (x, y), axis=1)
+        return tuple(int(v) for v in free[int(np.argmin(d))])
 
     def reachable(self, start: tuple[float, float], goal: tuple[float, float]) -> bool:
         """Whether a path exists with the movable objects where they are now."""

@@ -201,6 +201,23 @@ class World:
         self._obs = None
         return obj.id
 
+    def remove_last_object(self) -> None:
+        """Take the most recently spawned object out of the world."""
+        self._require_scene()
+        if not self.objects:
+            raise ValueError("there is no object to remove")
+        self._remove_last_object()
+        self.grid.set_object_cells(len(self.objects) + 1, np.zeros((0, 2), dtype=np.int64))
+
+    def save_objects(self) -> list[tuple]:
+        """A snapshot of every object's pose and velocity, for :meth:`restore_objects`."""
+        return self._snapshot()
+
+    def restore_objects(self, snapshot: list[tuple]) -> None:
+        """Put every object back where a snapshot saw it (the grid follows)."""
+        self._restore(snapshot)
+        self._update_object_cells(self.objects)
+
     def _remove_last_object(self) -> None:
         obj = self.objects.pop()
         self._objects_changed()

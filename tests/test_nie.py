@@ -128,7 +128,7 @@ def test_train_nie_runs_end_to_end(tiny_dataset, tmp_path):
     metrics = json.loads((out / "test_metrics.json").read_text())
     assert {"test/loss", "test/static", "test/egomotion", "test/push/nie"} <= set(metrics)
     bad = subprocess.run(
-        [sys.executable, "-m", "train_nie", f"data={tmp_path / 'nope'}"],
+        [sys.executable, "-m", "train_nie", f"data={tmp_path / 'nope'}", f"out={tmp_path / 'bad'}"],
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -22,7 +22,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
-import collect.config  # noqa: F401  (registers the ${slug:...} resolver)
+import collect.config  # noqa: F401  (registers the ${basename:...} resolver used in conf/train_nie.yaml)
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
 from sim.config import CONF_DIR

@@ -1,0 +1,185 @@
+"""The ObsNav / ObjPlace environment as a ``gymnasium.Env``.
+
+Observations (a dict): ``rgb`` (H,W,3) uint8, ``depth`` (H,W,1) float32 metres,
+``goal`` (distance m, angle rad) of the target in the agent frame (angle from
+the heading, positive to the left), for ObjPlace ``category`` (the object to
+move, 1..20); optionally ``segmentation`` (H,W) uint8, the category + 1 of the
+movable objects visible within reach, and ``keypoints`` (20,8,3) with
+``keypoint_mask`` (20,) for models with a NIE.
+
+Rewards (DESIGN.md): ObsNav: decrease of the static geodesic distance agent ->
+target, -0.01 per step, +0.5 when a push opens a path to the target, -0.5 when
+one closes it, +10 on success. ObjPlace: decrease of the geodesic distance
+object -> target, -0.002 per step, +10 on success. An episode ends with End
+(success if the agent, or the object, is within 0.2 m of the target) or after
+``max_steps``. At the end ``info["metrics"]`` holds success, FDT, SPL.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from nie_models.keypoints import extract_keypoints, target_keypoints
+from rl.metrics import EpisodeTracker
+from rl.tasks import EpisodeSpec, load_episode
+from sim.actions import Action
+from sim.catalog import CATEGORIES
+from sim.config import WorldConfig, world_config_from
+from sim.world import World
+
+SUCCESS_M = 0.2
+MAX_OBJECTS = 16
+
+
+class InteractiveNavEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        task: str,
+        episodes: list[EpisodeSpec],
+        world: WorldConfig | dict | None = None,
+        max_steps: int = 500,
+        segmentation: bool = False,
+        keypoints: bool = False,
+        shuffle: bool = True,
+        render_mode: str | None = None,
+    ):
+        if task not in ("obsnav", "objplace"):
+            raise ValueError(f"task={task!r}; valid tasks: obsnav, objplace")
+        if not episodes:
+            raise ValueError("no episodes given; generate them with `python -m rl.episodes`")
+        wrong = {e.task for e in episodes} - {task}
+        if wrong:
+            raise ValueError(f"episodes of task {sorted(wrong)} given to a {task} env")
+        config = world if isinstance(world, WorldConfig) else world_config_from(world or {})
+        self.world = World(config)
+        self.task, self.episodes, self.max_steps = task, list(episodes), max_steps
+        self.shuffle, self.render_mode = shuffle, render_mode
+        self.with_segmentation, self.with_keypoints = segmentation, keypoints
+        res = config.camera.resolution
+        space = {
+            "rgb": spaces.Box(0, 255, (res, res, 3), np.uint8),
+            "depth": spaces.Box(0.0, config.camera.far_m, (res, res, 1), np.float32),
+            "goal": spaces.Box(np.array([0.0, -np.pi], np.float32), np.array([100.0, np.pi], np.float32)),
+        }
+        if task == "objplace":
+            space["category"] = spaces.Discrete(len(CATEGORIES) + 1)
+        if segmentation:
+            space["segmentation"] = spaces.Box(0, len(CATEGORIES), (res, res), np.uint8)
+        if keypoints:
+            far = config.camera.far_m
+            space["keypoints"] = spaces.Box(-far, far, (len(CATEGORIES), 8, 3), np.float32)
+            space["keypoint_mask"] = spaces.MultiBinary(len(CATEGORIES))
+        self.observation_space = spaces.Dict(space)
+        self.action_space = spaces.Discrete(len(Action))
+        self._order: np.ndarray | None = None
+        self._next = 0
+        self.spec_now: EpisodeSpec | None = None
+        self.tracker: EpisodeTracker | None = None
+        self._kp = self._kp_batch = None
+
+    # --------------------------------------------------------------- API ----
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None or self._order is None:
+            n = len(self.episodes)
+            self._order = self.np_random.permutation(n) if self.shuffle else np.arange(n)
+            self._next = 0
+        if options and "episode" in options:
+            index = int(options["episode"])
+        else:
+            index = int(self._order[self._next % len(self._order)])
+            self._next += 1
+        self.spec_now = self.episodes[index]
+        load_episode(self.world, self.spec_now)
+        self._kp = self._kp_batch = None
+        self.tracker = EpisodeTracker(self.world, self.spec_now)
+        obs = self._observation()
+        return obs, {"episode_id": self.spec_now.episode_id, "scene": self.spec_now.scene}
+
+    def step(self, action):
+        action = Action(int(action))
+        kp_before = self._kp
+        result = self.world.step(action)
+        reward, terminated, info = self.tracker.step(action, result)
+        truncated = not terminated and self.tracker.steps >= self.max_steps
+        if terminated or truncated:
+            info["metrics"] = self.tracker.metrics()
+        if self.with_keypoints:
+            info["nie_target"], info["nie_pushed_slot"] = self._nie_target(kp_before, result)
+        obs = self._observation()
+        return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def render(self):
+        return self.world.observe().rgb.copy()
+
+    def close(self):
+        self.world.close()
+
+    # ----------------------------------------------------------- helpers ----
+    def _observation(self) -> dict:
+        w = self.world
+        o = w.observe()
+        a = w.agent_pose
+        tx, ty = self.spec_now.target
+        dx, dy = tx - a.x, ty - a.y
+        angle = math.remainder(math.atan2(dy, dx) - a.yaw, 2 * math.pi)
+        obs = {
+            "rgb": o.rgb.copy(),  # new arrays every step: callers keep what they get
+            "depth": o.depth[..., None].copy(),
+            "goal": np.array([math.hypot(dx, dy), angle], dtype=np.float32),
+        }
+        if self.task == "objplace":
+            obj = w.objects[self.spec_now.target_object]
+            obs["category"] = CATEGORIES.index(obj.category) + 1
+        if self.with_segmentation or self.with_keypoints:
+            visible = w.visible_objects(o)
+            cats = np.zeros(len(w.objects) + 1, dtype=np.uint8)
+            cats[1:] = [CATEGORIES.index(x.category) + 1 for x in w.objects]
+            cats[1:][~visible] = 0
+            if self.with_segmentation:
+                obs["segmentation"] = cats[o.segmentation]
+            if self.with_keypoints:
+                self._kp, self._kp_batch = self._keypoints(o, visible)
+                obs["keypoints"] = self._kp["points"][0].numpy().copy()
+                obs["keypoint_mask"] = self._kp["mask"][0].numpy().astype(np.int8)
+        return obs
+
+    def _keypoints(self, o, visible):
+        """Keypoints of the current view (a batch of one for nie_models.keypoints)."""
+        w = self.world
+        n = len(w.objects)
+        K = w.intrinsics
+        batch = {
+            "segmentation": torch.from_numpy(o.segmentation.astype(np.int64))[None],
+            "depth": torch.from_numpy(o.depth)[None, None],
+            "intrinsics": torch.tensor([[K.fx, K.fy, K.cx, K.cy]], dtype=torch.float64),
+            "object_id": torch.arange(1, n + 1)[None],
+            "object_category": torch.tensor([[CATEGORIES.index(x.category) for x in w.objects]]),
+            "object_mask": torch.ones(1, n, dtype=torch.bool),
+            "visible_before": torch.from_numpy(visible)[None],
+            "camera_before": torch.from_numpy(w.camera_pose)[None],
+            "pose_before": torch.from_numpy(w.object_poses())[None],
+        }
+        return extract_keypoints(batch), batch
+
+    def _nie_target(self, kp_before, result):
+        """Ground truth for the NIE on the transition just made (never across episodes)."""
+        if kp_before is None:
+            return np.zeros((len(CATEGORIES), 8, 3), np.float32), -1
+        kp, batch = kp_before, self._kp_batch
+        batch = dict(batch) | {
+            "camera_after": torch.from_numpy(result.camera)[None],
+            "pose_after": torch.from_numpy(result.object_poses)[None],
+        }
+        target = target_keypoints(batch, kp)[0].numpy()
+        pushed = -1
+        if result.pushed_object is not None:
+            pushed = CATEGORIES.index(self.world.objects[result.pushed_object - 1].category)
+        return target, pushed

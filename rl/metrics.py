@@ -1,0 +1,105 @@
+"""Rewards and metrics of one episode: SR, FDT and SPL done right.
+
+- Shaping, FDT and L use the navigation grid with static occupancy only, so
+  they are defined also while the way is blocked; whether a path is open (the
+  ObsNav +-0.5 terms) uses the movable objects where they are now, recomputed
+  after every push (the grid has no stale cache).
+- "Path opened" compares reachability of the target cell as a whole before
+  and after a push (not per coordinate), so the bonus comes once per opening.
+- P in SPL counts only moves that happened: failed moves, turns, looks and
+  pushes add nothing.
+- Object geodesics start from the free cell nearest the object's centre.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sim.actions import Action
+from sim.world import StepResult, World
+
+SUCCESS_M = 0.2
+REWARDS = {
+    "obsnav": {"step": -0.01, "success": 10.0, "opened": 0.5, "closed": -0.5},
+    "objplace": {"step": -0.002, "success": 10.0, "opened": 0.0, "closed": 0.0},
+}
+
+
+class EpisodeTracker:
+    def __init__(self, world: World, spec):
+        self.world, self.spec, self.task = world, spec, spec.task
+        self.rewards = REWARDS[self.task]
+        self.steps = 0
+        self.path_m = 0.0
+        self.success = False
+        self.openings = 0
+        self.distance = self._distance()
+        self.open = self._path_open()
+
+    # ---------------------------------------------------------- geometry ----
+    def _subject_xy(self) -> tuple[float, float]:
+        """The agent (ObsNav) or the object to move (ObjPlace)."""
+        if self.task == "obsnav":
+            a = self.world.agent_pose
+            return a.x, a.y
+        pose = self.world.object_poses()[self.spec.target_object]
+        return float(pose[0]), float(pose[1])
+
+    def _distance(self) -> float:
+        """Static-grid geodesic distance of the subject to the target."""
+        grid = self.world.grid
+        x, y = self._subject_xy()
+        if self.task == "objplace":
+            cell = grid.nearest_free_cell(x, y)
+            x, y = grid.center(*cell)
+        return grid.geodesic((x, y), self.spec.target)
+
+    def _path_open(self) -> bool:
+        a = self.world.agent_pose
+        return self.world.grid.reachable((a.x, a.y), self.spec.target)
+
+    def euclidean_to_target(self) -> float:
+        x, y = self._subject_xy()
+        return math.hypot(x - self.spec.target[0], y - self.spec.target[1])
+
+    # -------------------------------------------------------------- step ----
+    def step(self, action: Action, result: StepResult) -> tuple[float, bool, dict]:
+        self.steps += 1
+        reward = self.rewards["step"]
+        if action == Action.MoveAhead and result.success:
+            self.path_m += self.world.config.actions.move_m
+        new_distance = self._distance()
+        if math.isfinite(new_distance) and math.isfinite(self.distance):
+            reward += self.distance - new_distance
+        self.distance = new_distance
+        info = {}
+        if action.is_push and result.success:
+            now_open = self._path_open()
+            if now_open and not self.open:
+                reward += self.rewards["opened"]
+                self.openings += 1
+                info["path_opened"] = True
+            elif self.open and not now_open:
+                reward += self.rewards["closed"]
+                info["path_closed"] = True
+            self.open = now_open
+        terminated = action == Action.End
+        if terminated and self.euclidean_to_target() <= SUCCESS_M:
+            self.success = True
+            reward += self.rewards["success"]
+        return reward, terminated, info
+
+    def metrics(self) -> dict:
+        """SR (as 0/1), FDT (m), SPL for this episode."""
+        L = self.spec.shortest_path_m
+        spl = float(self.success) * L / max(self.path_m, L) if L > 0 else float(self.success)
+        return {
+            "success": float(self.success),
+            "fdt": float(self.distance),
+            "spl": spl,
+            "steps": self.steps,
+            "path_m": self.path_m,
+            "openings": self.openings,
+            "episode_id": self.spec.episode_id,
+            "scene": self.spec.scene,
+        }

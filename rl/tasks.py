@@ -1,0 +1,268 @@
+"""ObsNav and ObjPlace episodes: what they are and how they are generated.
+
+An :class:`EpisodeSpec` is everything needed to rebuild an episode exactly:
+scene, agent start, target, and every object with its pose. Generation
+follows the paper (section 4):
+
+- **ObsNav**: a start and a target cell; objects are dropped on the current
+  shortest path until no path is left with the objects in place, then a
+  search over pushes checks that the agent can open a path (else the episode
+  is discarded). Targets are cell centres, so the 0.2 m success radius is
+  reachable.
+- **ObjPlace**: one object and a target point at least 2 m from it.
+
+Every random choice follows from the episode seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from collect.episode import split_variants
+from sim.actions import PUSH_DIRECTIONS, Action
+from sim.catalog import CATEGORIES
+from sim.scenes import scene_spec
+from sim.world import World
+
+TASKS = ("obsnav", "objplace")
+EPISODES_VERSION = 1
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    task: str
+    episode_id: str
+    scene: str
+    split: str
+    seed: int
+    agent: tuple[float, float, float]  # x, y, yaw
+    target: tuple[float, float]
+    objects: tuple[tuple[str, int, float, float, float], ...]  # category, variant, x, y, yaw
+    target_object: int = -1  # ObjPlace: index into objects of the object to move
+    shortest_path_m: float = 0.0  # L of SPL
+    pushes_to_open: int = 0  # ObsNav: pushes the generator's search needed
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict) -> EpisodeSpec:
+        d = dict(d)
+        d["agent"], d["target"] = tuple(d["agent"]), tuple(d["target"])
+        d["objects"] = tuple(tuple(o) for o in d["objects"])
+        return cls(**d)
+
+
+@dataclass
+class GenerationConfig:
+    min_distance_m: float = 2.0  # start-target geodesic (ObsNav) / object-target distance (ObjPlace)
+    max_distance_m: float = 6.0
+    max_obstacles: int = 4
+    search_depth: int = 2  # pushes the solvability search may chain
+    search_cells: int = 6  # agent cells tried around each object
+    tries: int = 40
+    extra: dict = field(default_factory=dict)
+
+
+def load_episode(world: World, spec: EpisodeSpec) -> None:
+    """Rebuild an episode in the world: scene, agent, objects, exactly as generated."""
+    world.load_scene(spec.scene)
+    world.place_agent(spec.agent[0], spec.agent[1], spec.agent[2])
+    for category, variant, x, y, yaw in spec.objects:
+        world.spawn_object(category, int(variant), x, y, yaw)
+
+
+# ------------------------------------------------------------------ ObsNav ----
+
+
+def _cell_centre(world, cell):
+    return world.grid.center(int(cell[0]), int(cell[1]))
+
+
+def generate_obsnav(world: World, scene: str, seed: int, index: int, cfg: GenerationConfig) -> EpisodeSpec | None:
+    """One blocked-but-solvable ObsNav episode, or None if this seed gives none."""
+    rng = np.random.default_rng(seed)
+    spec = scene_spec(scene)
+    variants = split_variants(spec.split)
+    world.load_scene(spec)
+    grid = world.grid
+    free_map = grid.free(with_movables=False)
+    free = np.argwhere(free_map)
+    # Open floor cannot be blocked by a few objects; targets go where the floor
+    # is narrow (few free cells around them), as in furnished AI2-THOR rooms.
+    openness = _openness(free_map)[free[:, 0], free[:, 1]]
+    enclosed = free[openness <= np.quantile(openness, 0.3)]
+    for _ in range(cfg.tries):
+        goal = _cell_centre(world, enclosed[rng.integers(len(enclosed))])
+        start = _cell_centre(world, free[rng.integers(len(free))])
+        length = grid.geodesic(start, goal)
+        if cfg.min_distance_m <= length <= cfg.max_distance_m:
+            break
+    else:
+        return None
+    yaw = float(rng.integers(4)) * math.pi / 2
+    world.place_agent(*start, yaw)
+    objects = []
+    while grid.reachable(start, goal) and len(objects) < cfg.max_obstacles:
+        # Block near the target, on or beside the current shortest path.
+        path = grid.path(start, goal, with_movables=True)
+        near = [c for c in path[-7:-1] if grid.geodesic(_cell_centre(world, c), goal) >= 0.5]
+        if not near:
+            return None
+        placed = False
+        for _ in range(cfg.tries):
+            cx, cy = _cell_centre(world, near[rng.integers(len(near))])
+            x, y = cx + rng.uniform(-0.2, 0.2), cy + rng.uniform(-0.2, 0.2)
+            category, variant = CATEGORIES[rng.integers(len(CATEGORIES))], int(rng.choice(variants))
+            obj_yaw = float(rng.uniform(0, 2 * math.pi))
+            try:
+                world.spawn_object(category, variant, float(x), float(y), obj_yaw)
+            except ValueError:
+                continue
+            if not grid.is_free(*grid.cell_of(*goal)):
+                world.remove_last_object()
+                continue
+            objects.append((category, variant, float(x), float(y), obj_yaw))
+            placed = True
+            break
+        if not placed:
+            return None
+    if grid.reachable(start, goal):
+        return None
+    pushes = pushes_to_open(world, start, goal, cfg.search_depth, cfg.search_cells)
+    if pushes is None:
+        return None
+    return EpisodeSpec(
+        "obsnav",
+        f"obsnav-{scene}-{index:05d}",
+        scene,
+        spec.split,
+        seed,
+        (*start, yaw),
+        goal,
+        tuple(objects),
+        shortest_path_m=length,
+        pushes_to_open=pushes,
+    )
+
+
+def _openness(free: np.ndarray, radius: int = 3) -> np.ndarray:
+    """Free cells within a (2r+1)^2 window around each cell."""
+    padded = np.pad(free.astype(np.int32), radius)
+    out = np.zeros(free.shape, dtype=np.int32)
+    for di in range(2 * radius + 1):
+        for dj in range(2 * radius + 1):
+            out += padded[di : di + free.shape[0], dj : dj + free.shape[1]]
+    return out
+
+
+def pushes_to_open(world: World, start, goal, depth: int, cells_per_object: int = 6) -> int | None:
+    """Fewest pushes (<= depth) after which a path from start to goal exists, or None.
+
+    Tries, for every object the agent can get near, the free reachable cells
+    within reach of it, the heading that faces it, and the four pushes, each
+    in the real simulator (rendering decides what is visible); the objects
+    are restored after every try and the agent ends where it started.
+    """
+    home = world.agent_pose
+    snapshot = world.save_objects()
+    try:
+        return _search(world, start, goal, depth, cells_per_object)
+    finally:
+        world.restore_objects(snapshot)
+        world.place_agent(home.x, home.y, home.yaw, home.horizon)
+
+
+def _search(world: World, start, goal, depth: int, cells_per_object: int) -> int | None:
+    if world.grid.reachable(start, goal):
+        return 0
+    if depth == 0:
+        return None
+    snapshot = world.save_objects()
+    best = None
+    for (x, y), yaw, push in list(_push_trials(world, start, cells_per_object)):
+        try:
+            world.place_agent(x, y, yaw)
+        except ValueError:
+            continue
+        before = world.object_poses()
+        r = world.step(push)
+        if r.success and np.abs(r.object_poses - before)[:, :3].max() > 0.01:
+            rest = _search(world, start, goal, depth - 1, cells_per_object)
+            if rest is not None and (best is None or rest + 1 < best):
+                best = rest + 1
+        world.restore_objects(snapshot)
+        if best == 1:
+            break
+    return best
+
+
+def _push_trials(world: World, start, cells_per_object: int):
+    grid = world.grid
+    field = grid.distance_field(grid.cell_of(*start), with_movables=True)
+    reachable = np.argwhere(np.isfinite(field))
+    centres = (reachable + 0.5) * grid.cell
+    reach = world.config.actions.reach_m
+    for pose in world.object_poses():
+        d = np.linalg.norm(centres - pose[:2], axis=1)
+        near = np.argsort(d)[:cells_per_object]
+        for k in near:
+            if d[k] > reach + 0.5:
+                break
+            x, y = centres[k]
+            heading = math.atan2(pose[1] - y, pose[0] - x)
+            yaw = round(heading / (math.pi / 2)) * math.pi / 2  # the grid heading that faces it
+            for push in PUSH_DIRECTIONS:
+                yield (float(x), float(y)), yaw, Action(push)
+
+
+# ---------------------------------------------------------------- ObjPlace ----
+
+
+def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: GenerationConfig) -> EpisodeSpec | None:
+    rng = np.random.default_rng(seed)
+    spec = scene_spec(scene)
+    world.load_scene(spec)
+    grid = world.grid
+    agent = world.place_agent_random(rng)
+    ids = world.spawn_random_objects(1, rng, variants=split_variants(spec.split))
+    if not ids:
+        return None
+    pose = world.object_poses()[0]
+    obj = world.objects[0]
+    obj_cell = grid.nearest_free_cell(pose[0], pose[1])
+    free = np.argwhere(grid.free(with_movables=True))
+    centres = (free + 0.5) * grid.cell
+    far = centres[np.linalg.norm(centres - pose[:2], axis=1) >= cfg.min_distance_m]
+    if not len(far) or obj_cell is None:
+        return None
+    target = tuple(float(v) for v in far[rng.integers(len(far))])
+    obj_xy = _cell_centre(world, obj_cell)
+    length = grid.geodesic((agent.x, agent.y), obj_xy) + grid.geodesic(obj_xy, target)
+    if not np.isfinite(length):
+        return None
+    yaw = float(pb_yaw(pose))
+    objects = ((obj.category, obj.spec.variant, float(pose[0]), float(pose[1]), yaw),)
+    return EpisodeSpec(
+        "objplace",
+        f"objplace-{scene}-{index:05d}",
+        scene,
+        spec.split,
+        seed,
+        (agent.x, agent.y, agent.yaw),
+        target,
+        objects,
+        target_object=0,
+        shortest_path_m=float(length),
+    )
+
+
+def pb_yaw(pose: np.ndarray) -> float:
+    x, y, z, w = pose[3:]
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+GENERATORS = {"obsnav": generate_obsnav, "objplace": generate_objplace}

@@ -1,1 +1,0 @@
-- data=/tmp/pytest-of-root/pytest-19/test_train_nie_runs_end_to_end0/nope
