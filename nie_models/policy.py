@@ -1,0 +1,117 @@
+"""Actor-critic policies of the paper and its baselines, one class with switches.
+
+RGB and depth CNNs fused to 512 (``VisualEncoder``), the goal (distance,
+angle) and, for ObjPlace, the object's category, optionally a segmentation
+stream (RGB-D-S), optionally the NIE's 640 action-conditioned features
+(RGB-D-K, NIE), into a GRU of 512, then linear actor (10 actions) and critic
+heads. CPC|A adds a one-step contrastive predictor on the GRU state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from nie_models.encoders import VisualEncoder, _cnn
+from nie_models.nie import NUM_ACTIONS, NUM_CATEGORIES, NeuralInteractionEngine, NIEConfig
+
+
+@dataclass
+class PolicyConfig:
+    resolution: int = 64
+    task: str = "obsnav"
+    hidden: int = 512
+    segmentation: bool = False  # RGB-D-S: a CNN over the one-hot category map
+    nie: bool = False  # NIE features into the policy (RGB-D-K, NIE)
+    nie_config: dict = field(default_factory=dict)  # NIEConfig fields
+    nie_alpha: float = 0.0  # weight of L_NIE in the PPO objective (0: RGB-D-K, 3: the paper's NIE)
+    nie_separate_encoder: bool = False  # the NIE keeps its own visual encoder (a pretrained copy)
+    cpca: bool = False  # CPC|A auxiliary loss
+    cpca_weight: float = 1.0
+
+
+class ActorCritic(nn.Module):
+    def __init__(self, config: PolicyConfig):
+        super().__init__()
+        self.config = cfg = config
+        self.encoder = VisualEncoder(cfg.resolution)
+        width = self.encoder.dim + 32
+        self.goal = nn.Sequential(nn.Linear(3, 32), nn.ReLU())
+        if cfg.task == "objplace":
+            self.category = nn.Embedding(NUM_CATEGORIES + 1, 32)
+            width += 32
+        if cfg.segmentation:
+            self.segmentation = _cnn(NUM_CATEGORIES + 1, cfg.resolution, 512)
+            width += 512
+        self.nie = None
+        if cfg.nie:
+            self.nie = NeuralInteractionEngine(NIEConfig(**cfg.nie_config))
+            self.nie_encoder = VisualEncoder(cfg.resolution) if cfg.nie_separate_encoder else None
+            width += self.nie.out_dim
+        self.gru = nn.GRU(width, cfg.hidden)
+        self.actor = nn.Linear(cfg.hidden, NUM_ACTIONS)
+        self.critic = nn.Linear(cfg.hidden, 1)
+        nn.init.orthogonal_(self.actor.weight, 0.01)
+        nn.init.zeros_(self.actor.bias)
+        if cfg.cpca:
+            self.action_embed = nn.Embedding(NUM_ACTIONS, 32)
+            self.cpca_head = nn.Sequential(nn.Linear(cfg.hidden + 32, 512), nn.ReLU(), nn.Linear(512, self.encoder.dim))
+
+    def initial_state(self, batch: int) -> torch.Tensor:
+        return torch.zeros(1, batch, self.config.hidden)
+
+    def features(self, obs: dict) -> tuple[torch.Tensor, dict]:
+        """Per-step inputs of the GRU for a flat batch of observations."""
+        rgb = obs["rgb"].permute(0, 3, 1, 2)
+        depth = obs["depth"].permute(0, 3, 1, 2)
+        visual = self.encoder(rgb, depth)
+        goal = obs["goal"].float()
+        parts = [visual, self.goal(torch.stack([goal[:, 0], goal[:, 1].cos(), goal[:, 1].sin()], -1))]
+        aux = {"visual": visual}
+        if self.config.task == "objplace":
+            parts.append(self.category(obs["category"].long()))
+        if self.config.segmentation:
+            onehot = F.one_hot(obs["segmentation"].long(), NUM_CATEGORIES + 1).permute(0, 3, 1, 2).float()
+            parts.append(self.segmentation(onehot))
+        if self.nie is not None:
+            nie_visual = None
+            if self.nie.config.use_visual:
+                nie_visual = self.nie_encoder(rgb, depth) if self.nie_encoder is not None else visual
+            predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual)
+            aux["nie_predicted"] = predicted
+            parts.append(summary)
+        return torch.cat(parts, -1), aux
+
+    def forward(self, obs: dict, state: torch.Tensor, starts: torch.Tensor):
+        """obs: tensors of shape (T*B, ...); state (1,B,H); starts (T,B) 1 where an episode begins.
+
+        Returns logits (T*B,10), values (T*B,), the final state, and auxiliaries.
+        """
+        x, aux = self.features(obs)
+        t, b = starts.shape
+        x = x.reshape(t, b, -1)
+        outs = []
+        for k in range(t):  # reset the memory where a new episode starts
+            state = state * (1.0 - starts[k]).view(1, -1, 1)
+            out, state = self.gru(x[k : k + 1], state)
+            outs.append(out)
+        h = torch.cat(outs).reshape(t * b, -1)
+        aux["hidden"] = h
+        return self.actor(h), self.critic(h).squeeze(-1), state, aux
+
+    def cpca_loss(self, aux: dict, actions: torch.Tensor, starts: torch.Tensor) -> torch.Tensor:
+        """InfoNCE: from h_t and a_t pick z_{t+1} among the minibatch's next embeddings."""
+        t, b = starts.shape
+        h = aux["hidden"].reshape(t, b, -1)[:-1]
+        z_next = aux["visual"].reshape(t, b, -1)[1:]
+        a = self.action_embed(actions.reshape(t, b)[:-1].long())
+        valid = (1.0 - starts[1:]).bool().flatten()  # z_{t+1} of the same episode
+        if valid.sum() < 2:
+            return h.sum() * 0.0
+        pred = self.cpca_head(torch.cat([h, a], -1)).flatten(0, 1)[valid]
+        target = z_next.flatten(0, 1)[valid]
+        logits = pred @ target.T / pred.shape[-1] ** 0.5
+        return F.cross_entropy(logits, torch.arange(len(logits)))

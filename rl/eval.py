@@ -1,0 +1,157 @@
+"""``python -m rl.eval run=DIR``: SR, FDT and SPL of a trained policy on a split.
+
+Runs the policy on the split's episodes (test by default, never val in its
+place), one at a time, and writes ``DIR/eval_<split>.json`` (overall and per
+scene) and ``DIR/videos/<episode>.mp4`` for the first few: the agent's view
+beside a top-down map with its trajectory, the target and the objects.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torch.distributions import Categorical
+
+from nie_models import zoo
+from nie_models.policy import ActorCritic, PolicyConfig
+from rl.env import InteractiveNavEnv
+from rl.episodes import load_episodes
+from rl.ppo import to_tensors
+from sim.config import CONF_DIR
+from sim.show import top_down
+
+SCALE = 60.0  # pixels per metre in the top-down map
+
+
+def load_policy(run: Path) -> tuple[ActorCritic, dict]:
+    path = run / "policy.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no trained policy; train one with `python -m rl.train out={run}`")
+    blob = torch.load(path, weights_only=False)
+    policy = ActorCritic(PolicyConfig(**blob["policy_config"]))
+    policy.load_state_dict(blob["policy"])
+    return policy.eval(), blob["config"]
+
+
+def _frame(env: InteractiveNavEnv, obs: dict, trail: list, size: int = 320) -> np.ndarray:
+    world = env.world
+    view = cv2.resize(obs["rgb"], (size, size), interpolation=cv2.INTER_NEAREST)
+    plan = top_down(world, SCALE)
+    h = plan.shape[0]
+
+    def px(x, y):
+        return int(round(10 + x * SCALE)), int(round(h - 10 - y * SCALE))
+
+    for a, b in zip(trail, trail[1:]):
+        cv2.line(plan, px(*a), px(*b), (220, 40, 220), 2)
+    tx, ty = env.spec_now.target
+    cv2.circle(plan, px(tx, ty), int(0.2 * SCALE), (255, 200, 0), 2)
+    s = size / max(plan.shape[:2])
+    plan = cv2.resize(plan, (int(plan.shape[1] * s), int(plan.shape[0] * s)))
+    canvas = np.full((size, size, 3), 255, np.uint8)
+    canvas[: plan.shape[0], : plan.shape[1]] = plan
+    return np.hstack([view, canvas])
+
+
+def _write_video(path: Path, frames: list[np.ndarray], fps: int = 4) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    h, w = frames[0].shape[:2]
+    video = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    for f in frames:
+        video.write(f[..., ::-1])
+    video.release()
+
+
+@torch.no_grad()
+def evaluate(
+    policy: ActorCritic,
+    env: InteractiveNavEnv,
+    count: int,
+    videos: int = 0,
+    video_dir: Path | None = None,
+    greedy: bool = False,
+    seed: int = 0,
+) -> dict:
+    """Run ``count`` episodes; returns {'overall': means, 'per_scene': ..., 'episodes': [...]}."""
+    torch.manual_seed(seed)
+    results = []
+    for k in range(min(count, len(env.episodes))):
+        obs, _ = env.reset(seed=seed + k, options={"episode": k})
+        state, start = policy.initial_state(1), torch.ones(1)
+        frames, trail = [], []
+        while True:
+            a = env.world.agent_pose
+            trail.append((a.x, a.y))
+            if k < videos:
+                frames.append(_frame(env, obs, trail))
+            batch = {key: v[None] for key, v in to_tensors(obs).items()}
+            logits, _, state, _ = policy(batch, state, start[None])
+            start = torch.zeros(1)
+            action = int(logits.argmax(-1)) if greedy else int(Categorical(logits=logits).sample())
+            obs, _, term, trunc, info = env.step(action)
+            if term or trunc:
+                results.append(info["metrics"])
+                break
+        if k < videos and video_dir is not None:
+            frames.append(_frame(env, obs, trail))
+            _write_video(video_dir / f"{env.spec_now.episode_id}.mp4", frames)
+    return summarise(results)
+
+
+def summarise(results: list[dict]) -> dict:
+    def mean(rows):
+        return {m: float(np.mean([r[m] for r in rows])) for m in ("success", "fdt", "spl", "steps")} | {
+            "episodes": len(rows)
+        }
+
+    scenes = sorted({r["scene"] for r in results})
+    return {
+        "overall": mean(results),
+        "per_scene": {s: mean([r for r in results if r["scene"] == s]) for s in scenes},
+        "episodes": results,
+    }
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="rl_eval", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    cfg = OmegaConf.to_container(cfg, resolve=True)
+    try:
+        if not cfg["run"]:
+            raise ValueError("say which run to evaluate: run=runs/rl/<name>")
+        run = Path(cfg["run"])
+        policy, train_cfg = load_policy(run)
+        task = train_cfg["task"]
+        path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"
+        episodes = load_episodes(path, task)
+        model = "nie" if train_cfg.get("nie") and train_cfg["model"] == "rgbd" else train_cfg["model"]
+        world = {"camera": {"resolution": train_cfg["resolution"]}}
+        env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **zoo.needs(model))
+        result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run)}
+    (run / f"eval_{cfg['split']}.json").write_text(json.dumps(result, indent=2) + "\n")
+    o = result["overall"]
+    print(
+        f"{run} on {cfg['split']} ({o['episodes']} episodes): SR {100 * o['success']:.1f} %, "
+        f"FDT {o['fdt']:.3f} m, SPL {100 * o['spl']:.1f} %"
+    )
+    for s, r in result["per_scene"].items():
+        print(
+            f"  {s}: SR {100 * r['success']:.1f} %, FDT {r['fdt']:.3f} m, SPL {100 * r['spl']:.1f} % ({r['episodes']})"
+        )
+    if math.isfinite(o["fdt"]):
+        print(f"wrote {run / ('eval_' + cfg['split'] + '.json')} and {cfg['videos']} videos in {run / 'videos'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""``python -m rl.report``: the paper's Tables 1 and 2 from evaluated runs, and curves.
+
+Gathers ``runs/rl/*/eval_<split>.json`` (written by ``python -m rl.eval``)
+into the layout of the paper's tables: one row per method, SR (%), FDT (m)
+and SPL (%) per task, as markdown and CSV, and plots every run's training
+curves (success rate and SPL against steps) into one PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+# Row order and names of the paper's tables.
+METHODS = {
+    "rgbd": "PPO",
+    "rgbd_s": "RGB-D-S",
+    "rgbd_k": "RGB-D-K",
+    "cpca": "CPC|A",
+    "nie": "NIE",
+    "nie-scratch": "NIE",
+    "nie-pretrained": "NIE (pretrained)",
+    "nie_no_vo": "NIE w/o VO",
+    "nie_alpha1": "NIE 1xL",
+    "nie_alpha10": "NIE 10xL",
+}
+
+
+def _read_curve(path: Path):
+    rows = list(csv.DictReader(open(path)))
+    steps = [int(r["global_step"]) for r in rows]
+    sr = [float(r["success"]) if r["success"] not in ("", "nan") else float("nan") for r in rows]
+    spl = [float(r["spl"]) if r["spl"] not in ("", "nan") else float("nan") for r in rows]
+    return steps, sr, spl
+
+
+def plot_training(metrics_csvs, out: Path, title: str = "") -> None:
+    """Success rate and SPL (last 100 episodes) against steps, one line per run."""
+    if isinstance(metrics_csvs, (str, Path)):
+        metrics_csvs = {title or Path(metrics_csvs).parent.name: Path(metrics_csvs)}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for name, path in metrics_csvs.items():
+        steps, sr, spl = _read_curve(path)
+        axes[0].plot(steps, sr, label=name)
+        axes[1].plot(steps, spl, label=name)
+    for ax, label in zip(axes, ("success rate (train, last 100 episodes)", "SPL (train)")):
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def gather(runs: Path, split: str) -> dict:
+    """{task: {method key: metrics}} from runs/rl/<task>-<method>/eval_<split>.json."""
+    table: dict = {}
+    for path in sorted(runs.glob(f"*/eval_{split}.json")):
+        result = json.loads(path.read_text())
+        task, _, method = path.parent.name.partition("-")
+        table.setdefault(task, {})[method] = result["overall"]
+    return table
+
+
+def write_tables(table: dict, out: Path, split: str) -> str:
+    methods = [m for m in METHODS if any(m in t for t in table.values())]
+    methods += sorted({m for t in table.values() for m in t} - set(methods))
+    tasks = [t for t in ("obsnav", "objplace") if t in table]
+    head = "| method | " + " | ".join(f"{t} SR % | {t} FDT m | {t} SPL %" for t in tasks) + " |"
+    lines = [f"Results on the {split} split", "", head, "|---|" + "---|" * (3 * len(tasks))]
+    rows = []
+    for m in methods:
+        cells = []
+        for t in tasks:
+            r = table[t].get(m)
+            cells += [f"{100 * r['success']:.1f}", f"{r['fdt']:.3f}", f"{100 * r['spl']:.1f}"] if r else ["", "", ""]
+        lines.append(f"| {METHODS.get(m, m)} | " + " | ".join(cells) + " |")
+        rows.append([METHODS.get(m, m), *cells])
+    text = "\n".join(lines) + "\n"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"table_{split}.md").write_text(text)
+    with open(out / f"table_{split}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", *[f"{t}_{k}" for t in tasks for k in ("sr", "fdt", "spl")]])
+        w.writerows(rows)
+    return text
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rl.report", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", default="runs/rl")
+    parser.add_argument("--split", default="test")
+    parser.add_argument("--out", default="runs/report")
+    args = parser.parse_args(argv)
+    runs, out = Path(args.runs), Path(args.out)
+    table = gather(runs, args.split)
+    if not table:
+        print(f"error: no {runs}/*/eval_{args.split}.json; run `python -m rl.eval run=DIR` first", file=sys.stderr)
+        return 2
+    print(write_tables(table, out, args.split))
+    curves = {p.parent.name: p for p in sorted(runs.glob("*/metrics.csv"))}
+    if curves:
+        plot_training(curves, out / "training_curves.png", "training curves")
+    print(f"wrote {out}/table_{args.split}.md, .csv and training_curves.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
