@@ -152,5 +152,5 @@ def update(
             torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
             optimizer.step()
             for k, v in out.items():
-                stats.setdefault(k, []).append(float(v))
+                stats.setdefault(k, []).append(float(v.detach()))
     return {k: float(np.mean(v)) for k, v in stats.items()}

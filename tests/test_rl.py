@@ -1,0 +1,263 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from conftest import block, room
+from gymnasium.utils.env_checker import check_env
+
+from nie_models import zoo
+from rl.env import InteractiveNavEnv
+from rl.metrics import EpisodeTracker
+from rl.ppo import PPOConfig, Rollout, losses, minibatch, to_tensors, update
+from rl.tasks import EpisodeSpec, GenerationConfig, generate_objplace, generate_obsnav, load_episode, pushes_to_open
+from sim.actions import Action
+from sim.config import WorldConfig
+from sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+RES = 40
+WORLD = {"camera": {"resolution": RES}}
+
+
+@pytest.fixture(scope="module")
+def sim():
+    cfg = WorldConfig()
+    cfg.camera.resolution = RES
+    w = World(cfg)
+    yield w
+    w.close()
+
+
+@pytest.fixture(scope="module")
+def obsnav_episodes(sim):
+    gen = GenerationConfig()
+    eps = [generate_obsnav(sim, "bedroom_02", 1000 + i, i, gen) for i in range(4)]
+    eps = [e for e in eps if e is not None]
+    assert len(eps) >= 3
+    return eps
+
+
+@pytest.fixture(scope="module")
+def objplace_episodes(sim):
+    eps = [generate_objplace(sim, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(3)]
+    return [e for e in eps if e is not None]
+
+
+def test_every_obsnav_episode_is_blocked_yet_solvable_by_pushing(obsnav_episodes):
+    cfg = WorldConfig()
+    cfg.camera.resolution = RES
+    with World(cfg) as w:
+        for spec in obsnav_episodes:
+            load_episode(w, spec)
+            start = spec.agent[:2]
+            assert not w.grid.reachable(start, spec.target), spec.episode_id
+            assert np.isfinite(w.grid.geodesic(start, spec.target))  # the static way exists
+            assert pushes_to_open(w, start, spec.target, depth=2) is not None
+            assert spec.shortest_path_m == pytest.approx(w.grid.geodesic(start, spec.target))
+
+
+def test_objplace_targets_are_at_least_2m_from_the_object(objplace_episodes):
+    assert objplace_episodes
+    for spec in objplace_episodes:
+        _, _, x, y, _ = spec.objects[spec.target_object]
+        assert np.hypot(x - spec.target[0], y - spec.target[1]) >= 2.0 - 0.26  # the object sits within a cell
+
+
+def test_env_checker_passes(obsnav_episodes, objplace_episodes):
+    check_env(
+        InteractiveNavEnv("obsnav", obsnav_episodes, WORLD, segmentation=True, keypoints=True), skip_render_check=True
+    )
+    check_env(InteractiveNavEnv("objplace", objplace_episodes, WORLD), skip_render_check=True)
+
+
+CORRIDOR = room("corridor", width=4.0, depth=2.0, furniture=[block(1.5, 0.0, 2.0, 1.25)])
+
+
+def corridor_episode(world):
+    world.load_scene(CORRIDOR)
+    world.place_agent(0.625, 1.625, yaw=0.0)
+    world.spawn_object("Box", 1, 1.75, 1.625)
+    spec = EpisodeSpec(
+        "obsnav",
+        "hand",
+        "corridor",
+        "train",
+        0,
+        (0.625, 1.625, 0.0),
+        (3.625, 0.375),
+        (),
+        shortest_path_m=world.grid.geodesic((0.625, 1.625), (3.625, 0.375)),
+    )
+    return spec, EpisodeTracker(world, spec)
+
+
+def test_spl_path_length_ignores_looks_turns_failed_moves_and_pushes(sim):
+    spec, tracker = corridor_episode(sim)
+    for action in (Action.LookDown, Action.LookUp, Action.RotateLeft, Action.RotateRight):
+        tracker.step(action, sim.step(action))
+    assert tracker.path_m == 0
+    moves = 0
+    while True:
+        r = sim.step(Action.MoveAhead)
+        tracker.step(Action.MoveAhead, r)
+        if not r.success:
+            break
+        moves += 1
+    r = sim.step(Action.MoveAhead)  # fails again: into the box
+    tracker.step(Action.MoveAhead, r)
+    tracker.step(Action.PushAhead, sim.step(Action.PushAhead))
+    assert tracker.path_m == pytest.approx(0.25 * moves)
+    # SPL = S * L / max(P, L): with no success it is 0, with success L / max(P, L)
+    assert tracker.metrics()["spl"] == 0.0
+    tracker.success = True
+    assert tracker.metrics()["spl"] == pytest.approx(1.0)  # P < L
+
+
+def test_path_opened_bonus_is_given_once_per_opening(sim):
+    spec, tracker = corridor_episode(sim)
+    assert not tracker.open
+    opened, bonuses = 0, []
+    for _ in range(10):  # follow the box down the corridor, pushing it
+        r = sim.step(Action.PushAhead)
+        before = tracker.distance
+        reward, _, info = tracker.step(Action.PushAhead, r)
+        bonuses.append(reward - (before - tracker.distance) - (-0.01))
+        opened += bool(info.get("path_opened"))
+        while sim.step(Action.MoveAhead).success:
+            pass
+    assert opened == 1 and tracker.openings == 1
+    assert sorted(np.round(bonuses, 6))[-1] == pytest.approx(0.5) and sum(np.isclose(bonuses, 0.5)) == 1
+
+
+def test_success_and_fdt(sim):
+    spec, tracker = corridor_episode(sim)
+    reward, done, _ = tracker.step(Action.End, sim.step(Action.End))
+    assert done and not tracker.success and reward == pytest.approx(-0.01)
+    assert tracker.metrics()["fdt"] == pytest.approx(spec.shortest_path_m)
+
+
+def _rollout(policy, envs, T, n):
+    obs, _ = envs.reset(seed=0)
+    obs = to_tensors(obs)
+    roll = Rollout(T, n, obs, policy.config.hidden)
+    state, start = policy.initial_state(n), torch.ones(n)
+    for t in range(T):
+        with torch.no_grad():
+            logits, value, state, _ = policy(obs, state, start[None])
+        action = torch.distributions.Categorical(logits=logits).sample()
+        nxt, reward, term, trunc, _ = envs.step(action.numpy())
+        roll.add(
+            t,
+            obs,
+            start,
+            action,
+            torch.distributions.Categorical(logits=logits).log_prob(action),
+            value,
+            torch.as_tensor(reward, dtype=torch.float32),
+        )
+        obs, start = to_tensors(nxt), torch.as_tensor(np.logical_or(term, trunc), dtype=torch.float32)
+    with torch.no_grad():
+        _, nv, _, _ = policy(obs, state, start[None])
+    roll.advantages(nv, start, 0.99, 0.95)
+    return roll
+
+
+def test_one_ppo_update_lowers_the_clipped_loss_on_a_fixed_batch(obsnav_episodes):
+    torch.manual_seed(0)
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: InteractiveNavEnv("obsnav", obsnav_episodes, WORLD)] * 2,
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
+    policy = zoo.build("rgbd", "obsnav", RES)
+    roll = _rollout(policy, envs, 8, 2)
+    cfg = PPOConfig(epochs=1, num_minibatches=1, lr=1e-3)
+    mb = minibatch(roll, torch.arange(2))
+    before = float(losses(policy, mb, cfg)["total"].detach())
+    update(policy, torch.optim.Adam(policy.parameters(), lr=1e-4), roll, cfg, np.random.default_rng(0))
+    after = float(losses(policy, mb, cfg)["total"].detach())
+    assert after < before
+
+
+def test_gru_state_resets_at_episode_starts():
+    torch.manual_seed(0)
+    policy = zoo.build("rgbd", "obsnav", RES).eval()
+    T, B = 6, 2
+    obs = {
+        "rgb": torch.randint(0, 255, (T * B, RES, RES, 3), dtype=torch.uint8),
+        "depth": torch.rand(T * B, RES, RES, 1),
+        "goal": torch.rand(T * B, 2),
+    }
+    starts = torch.zeros(T, B)
+    starts[3, 0] = 1.0  # env 0 starts a new episode at t = 3
+    h0 = torch.randn(1, B, policy.config.hidden)
+    with torch.no_grad():
+        logits, _, _, _ = policy(obs, h0, starts)
+        tail = {k: v.reshape(T, B, *v.shape[1:])[3:, :1].reshape(-1, *v.shape[1:]) for k, v in obs.items()}
+        fresh, _, _, _ = policy(tail, torch.zeros(1, 1, policy.config.hidden), torch.zeros(3, 1))
+    torch.testing.assert_close(logits.reshape(T, B, -1)[3:, 0], fresh, rtol=1e-5, atol=1e-5)
+    # without the reset the outputs differ (the memory of h0 leaks through)
+    with torch.no_grad():
+        leaky, _, _, _ = policy(obs, h0, torch.zeros(T, B))
+    assert not torch.allclose(leaky.reshape(T, B, -1)[3:, 0], fresh, atol=1e-4)
+
+
+def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
+    from rl.episodes import write
+
+    eps_dir = tmp_path / "episodes"
+    write(eps_dir, "train", obsnav_episodes, {})
+    write(eps_dir, "test", obsnav_episodes[:2], {})
+    # a (tiny, untrained) pretrained engine for +nie=pretrained
+    from train_nie.module import NIEPretraining
+
+    nie_path = tmp_path / "nie.pt"
+    torch.save(NIEPretraining(RES).export(), nie_path)
+    common = [
+        f"episodes={eps_dir / 'train.jsonl'}",
+        f"resolution={RES}",
+        "total_steps=60",
+        "num_envs=2",
+        "vector=sync",
+        "ppo.rollout=15",
+        "progress=false",
+    ]
+    for extra, name in (([], "ppo"), (["+nie=pretrained", f"nie.checkpoint={nie_path}"], "nie")):
+        out = tmp_path / name
+        r = subprocess.run(
+            [sys.executable, "-m", "rl.train", *common, *extra, f"out={out}"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert r.returncode == 0, r.stderr[-3000:]
+        for f in ("policy.pt", "checkpoint.pt", "metrics.csv", "training_curves.png"):
+            assert (out / f).exists(), (name, f)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rl.eval",
+                f"run={out}",
+                f"episodes={eps_dir / 'test.jsonl'}",
+                "count=2",
+                "videos=1",
+                "max_episode_steps=20",
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert r.returncode == 0, r.stderr[-3000:]
+        result = json.loads((out / "eval_test.json").read_text())
+        assert result["overall"]["episodes"] == 2 and set(result["per_scene"]) == {"bedroom_02"}
+        assert 0 <= result["overall"]["spl"] <= result["overall"]["success"] <= 1
+        assert len(list((out / "videos").glob("*.mp4"))) == 1
+    blob = torch.load(tmp_path / "nie" / "policy.pt", weights_only=False)
+    assert blob["policy_config"]["nie"] and blob["config"]["nie"]["freeze"] is True
