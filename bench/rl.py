@@ -1,0 +1,173 @@
+"""RL training throughput at 64 px on this machine, all in one run.
+
+    python bench/rl.py [--steps 480] [--envs 4]
+
+Measures, on the same ObsNav episodes and env settings:
+- env-only: steps/s of the vectorised envs under random actions;
+- our PPO (rgbd) and NIE (nie) training: env steps/s of rl.train's loop
+  (rollouts of 30 steps and the 3-epoch update, everything included);
+- sb3-contrib's RecurrentPPO on the same envs with a comparable network
+  (a NatureCNN per image, LSTM 512; depth given as uint8 so it too gets a CNN).
+Targets (issue 5): ours >= 0.6 x env-only; ours >= 2 x sb3-contrib.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+# Run as a script, this file's folder comes first on sys.path and its name
+# would shadow the `rl` package; take the folder out.
+sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from rl.env import InteractiveNavEnv  # noqa: E402
+from rl.episodes import generate, write  # noqa: E402
+from rl.tasks import GenerationConfig  # noqa: E402
+from rl.train import train  # noqa: E402
+
+RES = 64
+WORLD = {"camera": {"resolution": RES}}
+
+
+def env_only_rate(episodes, n: int, steps: int) -> float:
+    envs = gym.vector.AsyncVectorEnv(
+        [lambda: InteractiveNavEnv("obsnav", episodes, WORLD)] * n,
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+        context="fork",
+    )
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    t = time.perf_counter()
+    for _ in range(steps // n):
+        envs.step(rng.integers(0, 9, n))  # no End: episodes as long as in training
+    rate = (steps // n) * n / (time.perf_counter() - t)
+    envs.close()
+    return rate
+
+
+def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, steps: int) -> float:
+    cfg = {
+        "task": "obsnav",
+        "model": model,
+        "episodes": str(episodes_file),
+        "resolution": RES,
+        "num_envs": n,
+        "vector": "async",
+        "total_steps": steps,
+        "max_episode_steps": 500,
+        "seed": 0,
+        "device": "cpu",
+        "out": str(out),
+        "checkpoint_every": 10_000,
+        "resume": False,
+        "progress": False,
+        "ppo": {
+            "rollout": 30,
+            "epochs": 3,
+            "num_minibatches": 2,
+            "clip": 0.1,
+            "value_coef": 0.5,
+            "entropy_coef": 0.01,
+            "lr": 3e-4,
+            "gamma": 0.99,
+            "gae_lambda": 0.95,
+            "max_grad_norm": 0.5,
+        },
+    } | extra
+    t = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        train(cfg)
+    done = (steps // (30 * n)) * 30 * n
+    return done / (time.perf_counter() - t)
+
+
+class Sb3Obs(gym.ObservationWrapper):
+    """rgb as is, depth as uint8 (so sb3 gives it a CNN too), goal as a vector."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.observation_space = gym.spaces.Dict(
+            {
+                "rgb": env.observation_space["rgb"],
+                "depth": gym.spaces.Box(0, 255, (RES, RES, 1), np.uint8),
+                "goal": env.observation_space["goal"],
+            }
+        )
+
+    def observation(self, obs):
+        depth = np.clip(obs["depth"] / 5.0 * 255, 0, 255).astype(np.uint8)
+        return {"rgb": obs["rgb"], "depth": depth, "goal": obs["goal"]}
+
+
+def sb3_rate(episodes, n: int, steps: int) -> float:
+    from sb3_contrib import RecurrentPPO
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    envs = SubprocVecEnv([lambda: Sb3Obs(InteractiveNavEnv("obsnav", episodes, WORLD))] * n, start_method="fork")
+    model = RecurrentPPO(
+        "MultiInputLstmPolicy",
+        envs,
+        n_steps=30,
+        batch_size=30 * n // 2,
+        n_epochs=3,
+        clip_range=0.1,
+        learning_rate=3e-4,
+        gamma=0.99,
+        gae_lambda=0.95,
+        ent_coef=0.01,
+        vf_coef=0.5,
+        max_grad_norm=0.5,
+        policy_kwargs={"lstm_hidden_size": 512, "features_extractor_kwargs": {"cnn_output_dim": 512}},
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
+    t = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    rate = model.num_timesteps / (time.perf_counter() - t)
+    envs.close()
+    return rate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=480)
+    parser.add_argument("--envs", type=int, default=4)
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        episodes, _ = generate("obsnav", "train", "kitchens", 12, 0, GenerationConfig(), RES, progress=False)
+        write(tmp / "episodes", "train", episodes, {})
+        from train_nie.module import NIEPretraining
+
+        torch.save(NIEPretraining(RES).export(), tmp / "nie.pt")
+        nie = {"nie": {"name": "pretrained", "checkpoint": str(tmp / "nie.pt"), "freeze": True, "alpha": 3.0}}
+        env = env_only_rate(episodes, args.envs, args.steps)
+        ppo = ours_rate("rgbd", {}, tmp / "episodes" / "train.jsonl", tmp / "ppo", args.envs, args.steps)
+        ours_nie = ours_rate("rgbd", nie, tmp / "episodes" / "train.jsonl", tmp / "nie", args.envs, args.steps)
+        scratch = {"nie": {"name": "scratch", "checkpoint": None, "freeze": False, "alpha": 3.0}}
+        ours_joint = ours_rate("rgbd", scratch, tmp / "episodes" / "train.jsonl", tmp / "joint", args.envs, args.steps)
+        sb3 = sb3_rate(episodes, args.envs, args.steps)
+    print(f"{args.envs} envs, {RES} px, {args.steps} steps each, torch threads {torch.get_num_threads()}")
+    print(f"env-only (random actions)      {env:7.1f} steps/s")
+    print(f"ours PPO (rgbd)                {ppo:7.1f} steps/s  {ppo / env:.2f} x env-only  {ppo / sb3:.2f} x sb3")
+    print(
+        f"ours NIE (+nie=pretrained)     {ours_nie:7.1f} steps/s  {ours_nie / env:.2f} x env-only  "
+        f"{ours_nie / sb3:.2f} x sb3"
+    )
+    print(f"ours NIE joint (+nie=scratch)  {ours_joint:7.1f} steps/s  {ours_joint / env:.2f} x env-only")
+    print(f"sb3-contrib RecurrentPPO       {sb3:7.1f} steps/s")
+
+
+if __name__ == "__main__":
+    main()
