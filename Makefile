@@ -14,10 +14,15 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-demo: $(STAMP)  ## the main job on small defaults: look at a scene, collect the kitchens dataset, inspect it
+demo: $(STAMP)  ## the whole pipeline on small settings (~15 min on 2 cores)
 	$(BIN)/python -m sim.show kitchen_01 --out view.png
 	$(BIN)/python -m collect --scenes kitchens
 	$(BIN)/python -m data.inspect datasets/kitchens
+	$(BIN)/python -m train_nie data=datasets/kitchens
+	$(BIN)/python -m rl.episodes task=obsnav split=train scenes=kitchens count=40
+	$(BIN)/python -m rl.episodes task=obsnav split=test scenes=kitchens count=10
+	$(BIN)/python -m rl.train +nie=pretrained total_steps=3000
+	$(BIN)/python -m rl.eval run=runs/rl/obsnav-nie-pretrained count=10 max_episode_steps=200
 
 test: $(STAMP)  ## the default test suite (fast; slow tests excluded)
 	$(BIN)/python -m pytest -q
@@ -34,8 +39,11 @@ format: $(STAMP)
 	$(BIN)/ruff format .
 
 bench: $(STAMP)
+	$(BIN)/pip install -q -e '.[bench]'
 	$(BIN)/python bench/sim_step.py
 	$(BIN)/python bench/collect.py
+	$(BIN)/python bench/train_nie.py
+	$(BIN)/python bench/rl.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,5 +1,8 @@
 # python -m rl.eval run=runs/rl/obsnav-rgbd [split=test] [overrides]
-run: null                # a directory written by rl.train (holds policy.pt)
+run: null                # a directory written by rl.train (holds policy.pt), or "random"
+task: obsnav             # for run=random only (a trained run knows its task)
+resolution: 64           # for run=random only
+out: null                # for run=random only: where to write (default runs/rl/<task>-random)
 split: test              # the test split by default (not val)
 episodes: null           # default episodes/<task>/<split>.jsonl
 count: 100               # at most this many episodes (in file order)

@@ -10,6 +10,7 @@ total_steps: 20000
 max_episode_steps: 500
 seed: 0
 device: cpu
+torch_threads: null      # e.g. 1 when several runs share the cores
 out: null                # default runs/rl/<task>-<model>[-nie-<pretrained|scratch>]
 checkpoint_every: 20     # PPO updates between checkpoints (and at the end)
 resume: true             # continue from out/checkpoint.pt if it is there

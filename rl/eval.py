@@ -31,12 +31,34 @@ from sim.show import top_down
 SCALE = 60.0  # pixels per metre in the top-down map
 
 
+class RandomPolicy:
+    """Uniform over the 10 actions: the floor every learned policy must clear."""
+
+    def __init__(self, seed: int = 0):
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def initial_state(self, batch: int) -> torch.Tensor:
+        return torch.zeros(1, batch, 1)
+
+    def __call__(self, obs, state, starts):
+        return torch.zeros(1, 10), None, state, {}
+
+
 def load_policy(run: Path) -> tuple[ActorCritic, dict]:
+    """The final policy of a run, or its latest checkpoint while it is still training."""
     path = run / "policy.pt"
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no trained policy; train one with `python -m rl.train out={run}`")
+        path = run / "checkpoint.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"{run}: no policy.pt or checkpoint.pt; train with `python -m rl.train out={run}`")
     blob = torch.load(path, weights_only=False)
-    policy = ActorCritic(PolicyConfig(**blob["policy_config"]))
+    from rl.train import make_policy
+
+    policy = (
+        make_policy(blob["config"])
+        if "policy_config" not in blob
+        else ActorCritic(PolicyConfig(**blob["policy_config"]))
+    )
     policy.load_state_dict(blob["policy"])
     return policy.eval(), blob["config"]
 
@@ -125,10 +147,17 @@ def main(cfg: DictConfig) -> None:
     cfg = OmegaConf.to_container(cfg, resolve=True)
     try:
         if not cfg["run"]:
-            raise ValueError("say which run to evaluate: run=runs/rl/<name>")
-        run = Path(cfg["run"])
-        policy, train_cfg = load_policy(run)
-        task = train_cfg["task"]
+            raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+        if cfg["run"] == "random":
+            task = cfg["task"]
+            run = Path(cfg["out"] or f"runs/rl/{task}-random")
+            run.mkdir(parents=True, exist_ok=True)
+            policy = RandomPolicy(cfg["seed"])
+            train_cfg = {"task": task, "model": "rgbd", "resolution": cfg["resolution"]}
+        else:
+            run = Path(cfg["run"])
+            policy, train_cfg = load_policy(run)
+            task = train_cfg["task"]
         path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"
         episodes = load_episodes(path, task)
         model = "nie" if train_cfg.get("nie") and train_cfg["model"] == "rgbd" else train_cfg["model"]

@@ -113,6 +113,8 @@ def train(cfg: dict) -> Path:
         rank = dist.get_rank()
     out = Path(cfg["out"] or f"runs/rl/{run_name(cfg)}")
     out.mkdir(parents=True, exist_ok=True)
+    if cfg.get("torch_threads"):
+        torch.set_num_threads(cfg["torch_threads"])
     torch.manual_seed(cfg["seed"] + rank)
     rng = np.random.default_rng([cfg["seed"], rank])
     episodes = load_episodes(cfg["episodes"], cfg["task"])

@@ -261,3 +261,64 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
         assert len(list((out / "videos").glob("*.mp4"))) == 1
     blob = torch.load(tmp_path / "nie" / "policy.pt", weights_only=False)
     assert blob["policy_config"]["nie"] and blob["config"]["nie"]["freeze"] is True
+
+
+def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys):
+    from omegaconf import OmegaConf
+
+    from rl.episodes import write
+    from rl.train import train
+    from sim.config import compose
+
+    write(tmp_path / "eps", "train", obsnav_episodes, {})
+    base = [
+        "vector=sync",
+        "num_envs=2",
+        "ppo.rollout=10",
+        f"resolution={RES}",
+        "progress=false",
+        f"episodes={tmp_path / 'eps' / 'train.jsonl'}",
+        f"out={tmp_path / 'run'}",
+        "checkpoint_every=1",
+    ]
+    cfg = OmegaConf.to_container(compose("rl_train", [*base, "total_steps=20"]), resolve=True)
+    train(cfg)
+    first = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert first["update"] == 1 and first["global_step"] == 20
+    cfg = OmegaConf.to_container(compose("rl_train", [*base, "total_steps=40"]), resolve=True)
+    train(cfg)
+    assert "resumed" in capsys.readouterr().out
+    second = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert second["update"] == 2 and second["global_step"] == 40
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["1", "2"]  # one row per update, none repeated
+
+
+def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
+    from nie_models.zoo import MODELS, main
+    from rl.report import gather, write_tables
+
+    assert main() == 0
+    listing = capsys.readouterr().out
+    assert all(name in listing for name in MODELS)
+    for name in MODELS:  # every zoo model builds and runs a step
+        policy = zoo.build(name, "objplace", RES)
+        obs = {
+            "rgb": torch.zeros(2, RES, RES, 3, dtype=torch.uint8),
+            "depth": torch.ones(2, RES, RES, 1),
+            "goal": torch.ones(2, 2),
+            "category": torch.tensor([1, 3]),
+            "segmentation": torch.zeros(2, RES, RES, dtype=torch.uint8),
+            "keypoints": torch.zeros(2, 20, 8, 3),
+            "keypoint_mask": torch.zeros(2, 20, dtype=torch.int8),
+        }
+        logits, values, _, _ = policy(obs, policy.initial_state(2), torch.ones(1, 2))
+        assert logits.shape == (2, 10) and values.shape == (2,)
+    for run, sr in (("obsnav-rgbd", 0.25), ("obsnav-nie-pretrained", 0.5), ("objplace-cpca", 0.0)):
+        (tmp_path / run).mkdir()
+        (tmp_path / run / "eval_test.json").write_text(
+            json.dumps({"overall": {"success": sr, "fdt": 1.5, "spl": sr / 2, "episodes": 4}})
+        )
+    text = write_tables(gather(tmp_path, "test"), tmp_path / "report", "test")
+    assert "| PPO | 25.0 | 1.500 | 12.5 |" in text and "NIE (pretrained)" in text and "CPC|A" in text
+    assert (tmp_path / "report" / "table_test.csv").exists()
