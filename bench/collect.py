@@ -28,7 +28,6 @@ from pathlib import Path
 # would shadow the `collect` package; take the folder out.
 sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-import numpy as np  # noqa: E402
 
 from collect.config import collect_config  # noqa: E402
 from collect.episode import run_episode  # noqa: E402
@@ -146,5 +145,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=3)
     main()

@@ -32,9 +32,6 @@ from sim.catalog import CATEGORIES
 from sim.config import WorldConfig, world_config_from
 from sim.world import World
 
-SUCCESS_M = 0.2
-MAX_OBJECTS = 16
-
 
 class InteractiveNavEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}

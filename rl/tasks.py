@@ -17,7 +17,7 @@ Every random choice follows from the episode seed.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -64,7 +64,6 @@ class GenerationConfig:
     search_depth: int = 2  # pushes the solvability search may chain
     search_cells: int = 6  # agent cells tried around each object
     tries: int = 40
-    extra: dict = field(default_factory=dict)
 
 
 def load_episode(world: World, spec: EpisodeSpec) -> None:
