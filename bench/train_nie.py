@@ -4,7 +4,7 @@
 
 Collects a small 64 px dataset first when DATASET is not given. In one run:
 samples/s of the training step (keypoints, forward, backward, Adam) fed by
-the DataModule's loader (2 workers, row-group shuffle) and fed the same
+the DataModule's loader (``--workers``, row-group shuffle) and fed the same
 batches from memory, the share of throughput that loading costs, and the
 time of keypoint/target extraction within a step (computed on the fly, not
 stored in the shards). Target (issue 4): loading costs <= 10 %.
@@ -44,6 +44,7 @@ def main() -> None:
     parser.add_argument("dataset", nargs="?")
     parser.add_argument("--batches", type=int, default=40)
     parser.add_argument("--batch-size", type=int, default=64)
+    parser.add_argument("--workers", type=int, default=2, help="DataLoader workers")
     args = parser.parse_args()
     tmp = tempfile.TemporaryDirectory()
     root = Path(args.dataset) if args.dataset else Path(tmp.name) / "ds"
@@ -53,7 +54,7 @@ def main() -> None:
         )
         with contextlib.redirect_stdout(io.StringIO()):
             collect(cfg)
-    dm = TransitionDataModule(root, batch_size=args.batch_size, num_workers=2)
+    dm = TransitionDataModule(root, batch_size=args.batch_size, num_workers=args.workers)
     dm.setup()
     res = dm.datasets["train"][0]["rgb"].shape[-1]
     torch.manual_seed(0)
@@ -96,7 +97,7 @@ def main() -> None:
         f"torch threads {torch.get_num_threads()}"
     )
     print(f"training samples/s from memory: {memory:.0f}")
-    print(f"training samples/s from shards: {shards:.0f}")
+    print(f"training samples/s from shards: {shards:.0f} ({args.workers} DataLoader workers)")
     print(f"loading costs {100 * (1 - shards / memory):.1f} % of throughput")
     step_ms = args.batch_size / memory * 1000
     print(f"keypoints + targets: {prep_ms:.1f} ms of a {step_ms:.0f} ms step ({100 * prep_ms / step_ms:.0f} %)")
