@@ -16,10 +16,11 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset, Sampler
+from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler
 
 from data.errors import ShardError
-from data.parquet_io import ParquetShard
+from data.parquet_io import ParquetShard, decode_image
+from data.schema import BY_NAME
 
 MANIFEST = "manifest.json"
 
@@ -84,6 +85,91 @@ def record_to_sample(record: dict, max_objects: int) -> dict:
     }
 
 
+def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
+    """One row group as numpy arrays shaped like a batch of ``record_to_sample`` outputs.
+
+    Vectorised over the group's rows (images joined and reshaped in one go,
+    objects padded by index arithmetic): decoding costs a fraction of doing
+    it sample by sample, which matters on a 2-core machine.
+    """
+    table = shard.read_table(g)
+    n, h, w = table.num_rows, shard.height, shard.width
+
+    def col(name):
+        return table.column(name).combine_chunks()
+
+    def images(name):
+        data = col(name).to_pylist()
+        if shard.encoding == "raw" or name == "depth":
+            dtype = np.dtype(BY_NAME[name].dtype).newbyteorder("<")
+            shape = (n, h, w, 3) if name == "rgb" else (n, h, w)
+            return np.frombuffer(b"".join(data), dtype=dtype).reshape(shape).astype(BY_NAME[name].dtype)
+        return np.stack([decode_image(name, b, shard.encoding, h, w) for b in data])
+
+    def padded(name, dtype):
+        c = col(name)
+        offsets = c.offsets.to_numpy()
+        counts = np.diff(offsets)
+        if counts.max(initial=0) > max_objects:
+            raise ValueError(f"{shard.path}: {counts.max()} objects in a transition; raise max_objects ({max_objects})")
+        flat = c.flatten()
+        tail = BY_NAME[name].shape[1:]
+        values = (flat.flatten() if tail else flat).to_numpy(zero_copy_only=False).reshape(-1, *tail)
+        out = np.zeros((n, max_objects, *tail), dtype=dtype)
+        rows = np.repeat(np.arange(n), counts)
+        slots = np.arange(len(values)) - np.repeat(offsets[:-1], counts)
+        out[rows, slots] = values
+        return out, rows, slots
+
+    object_id, rows, slots = padded("object_id", np.int64)
+    mask = np.zeros((n, max_objects), dtype=bool)
+    mask[rows, slots] = True
+    pushed = col("pushed_object").to_numpy().astype(np.int64)
+    hit = (object_id == pushed[:, None]) & mask & (pushed[:, None] >= 0)
+    pushed_index = np.where(hit.any(1), hit.argmax(1), -1)
+    out = {
+        "rgb": images("rgb").transpose(0, 3, 1, 2),
+        "depth": images("depth")[:, None],
+        "segmentation": images("segmentation").astype(np.int64),
+        "action": col("action").to_numpy().astype(np.int64),
+        "success": col("success").to_numpy(zero_copy_only=False),
+        "pushed_index": pushed_index,
+        "object_mask": mask,
+        "object_id": object_id,
+        "step": col("step").to_numpy().astype(np.int64),
+        "last_step": col("last_step").to_numpy(zero_copy_only=False),
+        "episode_id": np.array(col("episode_id").to_pylist(), dtype=object),
+        "scene": np.array(col("scene").to_pylist(), dtype=object),
+    }
+    for name in ("agent_before", "agent_after", "camera_before", "camera_after", "intrinsics"):
+        out[name] = col(name).flatten().to_numpy().astype(np.float64).reshape(n, *BY_NAME[name].shape)
+    for name, dtype in (
+        ("object_category", np.int64),
+        ("object_variant", np.int64),
+        ("object_mass", np.float32),
+        ("pose_before", np.float64),
+        ("pose_after", np.float64),
+        ("visible_before", bool),
+        ("visible_after", bool),
+    ):
+        out[name] = padded(name, dtype)[0]
+    return out
+
+
+def batch_loader(
+    dataset: TransitionDataset, batch_size: int, num_workers: int = 0, sampler=None, persistent_workers: bool = False
+) -> DataLoader:
+    """A DataLoader that fetches whole batches from the dataset (one call per batch)."""
+    batches = BatchSampler(sampler if sampler is not None else SequentialSampler(dataset), batch_size, drop_last=False)
+    return DataLoader(
+        dataset,
+        batch_size=None,
+        sampler=batches,
+        num_workers=num_workers,
+        persistent_workers=persistent_workers and num_workers > 0,
+    )
+
+
 class TransitionDataset(Dataset):
     """Transitions of a finished dataset, optionally of one split."""
 
@@ -117,27 +203,53 @@ class TransitionDataset(Dataset):
             self._shards[s] = ParquetShard(self.paths[s])
         return self._shards[s]
 
-    def _group(self, s: int, g: int) -> list[dict]:
+    def _group(self, s: int, g: int) -> dict:
+        """A row group decoded at once into batch-shaped numpy arrays (cached)."""
         key = (s, g)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
-        records = self._shard(s).read_row_group(g)
-        self._cache[key] = records
+        shard = self._shard(s)
+        arrays = group_arrays(shard, g, self.max_objects)
+        self._cache[key] = arrays
         if len(self._cache) > self._cache_groups:
             self._cache.popitem(last=False)
-        return records
+        return arrays
 
     def __len__(self) -> int:
         return len(self.index)
 
     def record(self, i: int) -> dict:
-        """The raw record (numpy arrays) of sample ``i``."""
+        """The raw record (numpy arrays, as data.schema) of sample ``i``."""
         s, g, r = self.index[i]
-        return self._group(int(s), int(g))[int(r)]
+        return self._shard(int(s)).read_row_group(int(g))[int(r)]
 
-    def __getitem__(self, i: int) -> dict:
-        return record_to_sample(self.record(i), self.max_objects)
+    def __getitem__(self, i):
+        """An int gives one sample; a list of ints gives a whole batch (see :func:`batch_loader`)."""
+        if isinstance(i, (list, tuple, np.ndarray)):
+            return self._batch([int(k) for k in i])
+        batch = self._batch([int(i)])
+        return {k: v[0] for k, v in batch.items()}
+
+    def _batch(self, indices: list[int]) -> dict:
+        """The samples at ``indices`` as one batch, rows gathered from cached row groups."""
+        parts, order = {}, []
+        for k in indices:
+            s, g, r = (int(v) for v in self.index[k])
+            parts.setdefault((s, g), []).append(r)
+            order.append((s, g, len(parts[(s, g)]) - 1))
+        gathered = {key: {n: a[rows] for n, a in self._group(*key).items()} for key, rows in parts.items()}
+        # rows come out grouped by row group; put them back in the order asked for
+        starts, total = {}, 0
+        for key, rows in parts.items():
+            starts[key] = total
+            total += len(rows)
+        perm = np.array([starts[(s, g)] + j for s, g, j in order])
+        batch = {}
+        for name in gathered[next(iter(gathered))]:
+            joined = np.concatenate([gathered[key][name] for key in parts])[perm]
+            batch[name] = joined.tolist() if joined.dtype == object else torch.from_numpy(np.ascontiguousarray(joined))
+        return batch
 
     def __getstate__(self):
         # workers open their own files and caches
@@ -198,13 +310,8 @@ class TransitionDataModule(L.LightningDataModule):
         ds = self.datasets[split]
         if not len(ds):
             raise ShardError(self.root, f"the dataset has no {split} transitions", "collect scenes of that split")
-        return DataLoader(
-            ds,
-            batch_size=self.batch_size,
-            sampler=RowGroupShuffleSampler(ds, self.seed) if shuffle else None,
-            num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0,
-        )
+        sampler = RowGroupShuffleSampler(ds, self.seed) if shuffle else None
+        return batch_loader(ds, self.batch_size, self.num_workers, sampler, persistent_workers=True)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)

@@ -175,6 +175,8 @@ class ParquetShard:
         self.row_group_sizes = [self._file.metadata.row_group(i).num_rows for i in range(self.num_row_groups)]
 
     def read_table(self, row_group: int | None = None, columns=None) -> pa.Table:
+        if row_group is not None and not 0 <= row_group < self.num_row_groups:
+            raise IndexError(f"{self.path}: row group {row_group} of {self.num_row_groups}")
         try:
             if row_group is None:
                 return self._file.read(columns=columns)

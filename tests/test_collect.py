@@ -216,3 +216,20 @@ def test_dataloader_with_workers_yields_batches_of_the_right_split(dataset):
     assert b["depth"].shape == (8, 1, 32, 32) and b["pose_before"].shape == (8, 16, 7)
     assert set(b["scene"]) == {"kitchen_02"}
     assert len(TransitionDataset(dataset, "test")) == 24 and len(TransitionDataset(dataset, "val")) == 0
+
+
+def test_batched_fetch_equals_sample_by_sample_decoding(dataset):
+    from torch.utils.data import default_collate
+
+    from data.dataset import record_to_sample
+
+    ds = TransitionDataset(dataset)
+    indices = [40, 3, 17, 4, 29]  # across row groups and shards, out of order
+    batch = ds[indices]
+    reference = default_collate([record_to_sample(ds.record(i), ds.max_objects) for i in indices])
+    assert batch.keys() == reference.keys()
+    for k, v in reference.items():
+        if torch.is_tensor(v):
+            assert batch[k].dtype == v.dtype and torch.equal(batch[k], v), k
+        else:
+            assert batch[k] == v, k

@@ -22,9 +22,8 @@ from pathlib import Path
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torch.utils.data import DataLoader
 
-from data.dataset import TransitionDataset
+from data.dataset import TransitionDataset, batch_loader
 from nie_models.nie import nie_loss
 from sim.config import CONF_DIR
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
@@ -47,7 +46,7 @@ def evaluate(module: NIEPretraining, dataset: TransitionDataset, batch_size: int
     sums = {(g, p): 0.0 for g in GROUPS for p in PREDICTORS}
     counts = {g: 0 for g in GROUPS}
     transitions = {g: 0 for g in GROUPS}
-    for batch in DataLoader(dataset, batch_size=batch_size, num_workers=num_workers):
+    for batch in batch_loader(dataset, batch_size, num_workers):
         prep = module.prepare(batch)
         predicted, _ = module(batch, prep)
         preds = {
