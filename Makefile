@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-demo: $(STAMP)  ## the whole pipeline on small settings (~15 min on 2 cores)
+demo: $(STAMP)  ## the whole pipeline on small settings (~10 min on 2 cores)
 	$(BIN)/python -m sim.show kitchen_01 --out view.png
 	$(BIN)/python -m collect --scenes kitchens
 	$(BIN)/python -m data.inspect datasets/kitchens

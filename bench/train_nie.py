@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("dataset", nargs="?")
     parser.add_argument("--batches", type=int, default=40)
     parser.add_argument("--batch-size", type=int, default=64)
-    parser.add_argument("--workers", type=int, default=2, help="DataLoader workers")
+    parser.add_argument("--workers", type=int, default=0, help="DataLoader workers (train_nie's default: 0)")
     args = parser.parse_args()
     tmp = tempfile.TemporaryDirectory()
     root = Path(args.dataset) if args.dataset else Path(tmp.name) / "ds"

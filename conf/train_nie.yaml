@@ -5,7 +5,7 @@ out: runs/train_nie/${basename:${data}}
 export: checkpoints/nie/pretrained.pt   # where rl's +nie=pretrained loads the engine from
 seed: 0
 batch_size: 64
-num_workers: 2
+num_workers: 0            # decode in the training process: on 2 cores, worker processes slow torch's threads more than decoding costs
 max_epochs: 8
 max_objects: 16
 lr: 0.001
