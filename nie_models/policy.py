@@ -60,6 +60,13 @@ class ActorCritic(nn.Module):
             self.action_embed = nn.Embedding(NUM_ACTIONS, 32)
             self.cpca_head = nn.Sequential(nn.Linear(cfg.hidden + 32, 512), nn.ReLU(), nn.Linear(512, self.encoder.dim))
 
+    @property
+    def nie_frozen(self) -> bool:
+        """A frozen engine (and its own encoder) gives the same output in every PPO epoch."""
+        if self.nie is None or any(p.requires_grad for p in self.nie.parameters()):
+            return False
+        return self.nie_encoder is None or not any(p.requires_grad for p in self.nie_encoder.parameters())
+
     def initial_state(self, batch: int) -> torch.Tensor:
         return torch.zeros(1, batch, self.config.hidden)
 
@@ -77,11 +84,15 @@ class ActorCritic(nn.Module):
             onehot = F.one_hot(obs["segmentation"].long(), NUM_CATEGORIES + 1).permute(0, 3, 1, 2).float()
             parts.append(self.segmentation(onehot))
         if self.nie is not None:
-            nie_visual = None
-            if self.nie.config.use_visual:
-                nie_visual = self.nie_encoder(rgb, depth) if self.nie_encoder is not None else visual
-            predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual)
-            aux["nie_predicted"] = predicted
+            if "nie_summary" in obs and self.nie_frozen:
+                summary = obs["nie_summary"]  # a frozen engine's output, kept from the rollout
+            else:
+                nie_visual = None
+                if self.nie.config.use_visual:
+                    nie_visual = self.nie_encoder(rgb, depth) if self.nie_encoder is not None else visual
+                predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual)
+                aux["nie_predicted"] = predicted
+            aux["nie_summary"] = summary
             parts.append(summary)
         return torch.cat(parts, -1), aux
 

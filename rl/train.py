@@ -183,7 +183,11 @@ def train(cfg: dict) -> Path:
         ep_rewards = []
         for t in range(ppo.rollout):
             with torch.no_grad():
-                logits, value, state, _ = policy(obs, state, start[None])
+                logits, value, state, aux = policy(obs, state, start[None])
+            if policy.nie_frozen:  # keep the frozen engine's features: the update need not recompute them
+                obs["nie_summary"] = aux["nie_summary"]
+                if "nie_summary" not in rollout.obs:
+                    rollout.obs["nie_summary"] = torch.zeros(ppo.rollout, n, aux["nie_summary"].shape[-1])
             action = Categorical(logits=logits).sample()
             logprob = Categorical(logits=logits).log_prob(action)
             next_obs, reward, term, trunc, infos = envs.step(action.numpy())

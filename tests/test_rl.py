@@ -322,3 +322,23 @@ def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
     text = write_tables(gather(tmp_path, "test"), tmp_path / "report", "test")
     assert "| PPO | 25.0 | 1.500 | 12.5 |" in text and "NIE (pretrained)" in text and "CPC|A" in text
     assert (tmp_path / "report" / "table_test.csv").exists()
+
+
+def test_a_frozen_engine_gives_the_same_features_from_the_rollout_cache():
+    torch.manual_seed(0)
+    policy = zoo.build("nie", "obsnav", RES, nie_separate_encoder=True)
+    policy.nie.requires_grad_(False)
+    policy.nie_encoder.requires_grad_(False)
+    assert policy.nie_frozen
+    obs = {
+        "rgb": torch.randint(0, 255, (3, RES, RES, 3), dtype=torch.uint8),
+        "depth": torch.rand(3, RES, RES, 1),
+        "goal": torch.rand(3, 2),
+        "keypoints": torch.randn(3, 20, 8, 3),
+        "keypoint_mask": (torch.rand(3, 20) > 0.5).to(torch.int8),
+    }
+    fresh, aux = policy.features(obs)
+    cached, _ = policy.features(obs | {"nie_summary": aux["nie_summary"]})
+    torch.testing.assert_close(fresh, cached, rtol=0, atol=0)
+    policy.nie.requires_grad_(True)  # a trained engine never uses the cache
+    assert not policy.nie_frozen
