@@ -83,8 +83,7 @@ class StepResult:
 @dataclass
 class _Scene:
     spec: SceneSpec
-    static_bodies: list[int] = field(default_factory=list)
-    floor: int = -1
+    static_bodies: list[int] = field(default_factory=list)  # [0] is the floor
 
 
 class World:
@@ -122,7 +121,6 @@ class World:
             for chunk in split_static(design):
                 body, _ = build_body(c, chunk, position, pb.getQuaternionFromEuler((0, 0, yaw)))
                 self.scene.static_bodies.append(body)
-        self.scene.floor = self.scene.static_bodies[0]
         r, h = cfg.agent.radius_m, cfg.agent.height_m
         agent_shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=h - 0.02, physicsClientId=c)
         # No visual shape: the camera sits inside this cylinder.
