@@ -25,6 +25,7 @@ from nie_models.policy import ActorCritic, PolicyConfig
 from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
 from rl.ppo import to_tensors
+from rl.train import make_policy, model_name
 from sim.config import CONF_DIR
 from sim.show import top_down
 
@@ -52,8 +53,6 @@ def load_policy(run: Path) -> tuple[ActorCritic, dict]:
     if not path.exists():
         raise FileNotFoundError(f"{run}: no policy.pt or checkpoint.pt; train with `python -m rl.train out={run}`")
     blob = torch.load(path, weights_only=False)
-    from rl.train import make_policy
-
     policy = (
         make_policy(blob["config"])
         if "policy_config" not in blob
@@ -160,7 +159,7 @@ def main(cfg: DictConfig) -> None:
             task = train_cfg["task"]
         path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"
         episodes = load_episodes(path, task)
-        model = "nie" if train_cfg.get("nie") and train_cfg["model"] == "rgbd" else train_cfg["model"]
+        model = model_name(train_cfg)
         world = {"camera": {"resolution": train_cfg["resolution"]}}
         env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **zoo.needs(model))
         result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])

@@ -37,18 +37,20 @@ from rl.ppo import PPOConfig, Rollout, to_tensors, update
 from sim.config import CONF_DIR
 
 
+def model_name(cfg: dict) -> str:
+    """The zoo model a config trains: ``+nie=...`` on the default model means the NIE policy."""
+    return "nie" if cfg.get("nie") and cfg["model"] == "rgbd" else cfg["model"]
+
+
 def run_name(cfg: dict) -> str:
     nie = cfg.get("nie")
-    model = "nie" if nie and cfg["model"] == "rgbd" else cfg["model"]
-    return f"{cfg['task']}-{model}" + (f"-{nie['name']}" if nie else "")
+    return f"{cfg['task']}-{model_name(cfg)}" + (f"-{nie['name']}" if nie else "")
 
 
 def make_policy(cfg: dict) -> ActorCritic:
     """The zoo's model, or with +nie the NIE policy with its engine loaded/frozen."""
     nie = cfg.get("nie")
-    name = cfg["model"]
-    if nie and name == "rgbd":
-        name = "nie"
+    name = model_name(cfg)
     overrides = {}
     if nie:
         if not zoo.model_config(name, cfg["task"], cfg["resolution"]).nie:
@@ -77,7 +79,7 @@ def make_policy(cfg: dict) -> ActorCritic:
 
 
 def make_envs(cfg: dict, episodes, rank: int = 0) -> gym.vector.VectorEnv:
-    needs = zoo.needs("nie" if cfg.get("nie") and cfg["model"] == "rgbd" else cfg["model"])
+    needs = zoo.needs(model_name(cfg))
     world = {"camera": {"resolution": cfg["resolution"]}}
 
     def factory(i):
