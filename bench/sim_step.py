@@ -1,6 +1,6 @@
 """Simulator speed: navigation and push steps against the render-only rate.
 
-    python bench/sim_step.py [--steps 300] [--resolutions 64 128 224]
+    python bench/sim_step.py [--steps 1000] [--resolutions 64 128 224]
 
 For each resolution, in one process and one run: the render-only rate
 (pybullet getCameraImage plus depth/segmentation decoding, nothing else), the
@@ -91,7 +91,7 @@ def load_time(n_per_type: int = 3) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=1000)  # fewer give noisy ratios at 64 px
     parser.add_argument("--resolutions", type=int, nargs="+", default=[64, 128, 224])
     args = parser.parse_args()
     print(f"scene load (fresh layout + bodies + static grid): {1000 * load_time():.1f} ms mean over 12 scenes")
