@@ -110,7 +110,7 @@ class InteractiveNavEnv(gym.Env):
             info["metrics"] = self.tracker.metrics()
         if self.with_keypoints:
             info["nie_target"], info["nie_pushed_slot"] = self._nie_target(kp_before, result)
-        obs = self._observation()
+        obs = self._observation(result.object_visible)
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def render(self):
@@ -120,7 +120,8 @@ class InteractiveNavEnv(gym.Env):
         self.world.close()
 
     # ----------------------------------------------------------- helpers ----
-    def _observation(self) -> dict:
+    def _observation(self, visible: np.ndarray | None = None) -> dict:
+        """The observation of the current view; ``visible`` is the step result's, when there is one."""
         w = self.world
         o = w.observe()
         a = w.agent_pose
@@ -136,7 +137,8 @@ class InteractiveNavEnv(gym.Env):
             obj = w.objects[self.spec_now.target_object]
             obs["category"] = CATEGORIES.index(obj.category) + 1
         if self.with_segmentation or self.with_keypoints:
-            visible = w.visible_objects(o)
+            if visible is None:
+                visible = w.visible_objects(o)
             cats = np.zeros(len(w.objects) + 1, dtype=np.uint8)
             cats[1:] = [CATEGORIES.index(x.category) + 1 for x in w.objects]
             cats[1:][~visible] = 0
