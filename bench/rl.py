@@ -1,20 +1,30 @@
 """RL training throughput at 64 px on this machine, all in one run.
 
-    python bench/rl.py [--steps 480] [--envs 4]
+    python bench/rl.py [--steps 960] [--envs 4]
 
 Measures, on the same ObsNav episodes and env settings:
-- env-only: steps/s of the vectorised envs under random actions;
+- env-only: steps/s of the vectorised envs under random actions, twice:
+  uniform over all 10 actions, which is what an untrained policy does (the
+  training runs below are untrained policies, so this is the same env
+  workload: about one step in ten is End, and each End resets the episode),
+  and without End (long episodes, as a trained agent has);
 - our PPO (rgbd) and NIE (nie) training: env steps/s of rl.train's loop
-  (rollouts of 30 steps and the 3-epoch update, everything included);
+  (rollouts of 30 steps and the 3-epoch update), from its metrics.csv, so
+  start-up (imports, env processes) is left out; and how that time splits
+  between waiting on the envs and the learner (forward passes and update);
 - sb3-contrib's RecurrentPPO on the same envs with a comparable network
   (a NatureCNN per image, LSTM 512; depth given as uint8 so it too gets a CNN).
 Targets (issue 5): ours >= 0.6 x env-only; ours >= 2 x sb3-contrib.
+
+The learner's share says what is reachable: env and learner take turns on
+the same cores, so ours <= 1 / (1/env-only + learner seconds per step).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import io
 import sys
 import tempfile
@@ -38,7 +48,7 @@ RES = 64
 WORLD = {"camera": {"resolution": RES}}
 
 
-def env_only_rate(episodes, n: int, steps: int) -> float:
+def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> float:
     envs = gym.vector.AsyncVectorEnv(
         [lambda: InteractiveNavEnv("obsnav", episodes, WORLD)] * n,
         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
@@ -47,14 +57,16 @@ def env_only_rate(episodes, n: int, steps: int) -> float:
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     t = time.perf_counter()
+    actions = 10 if with_end else 9  # End is action 9
     for _ in range(steps // n):
-        envs.step(rng.integers(0, 9, n))  # no End: episodes as long as in training
+        envs.step(rng.integers(0, actions, n))
     rate = (steps // n) * n / (time.perf_counter() - t)
     envs.close()
     return rate
 
 
-def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, steps: int) -> float:
+def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, steps: int) -> tuple[float, float]:
+    """Training env steps/s over the PPO updates, and the learner's seconds per env step."""
     cfg = {
         "task": "obsnav",
         "model": model,
@@ -83,11 +95,13 @@ def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, s
             "max_grad_norm": 0.5,
         },
     } | extra
-    t = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
         train(cfg)
-    done = (steps // (30 * n)) * 30 * n
-    return done / (time.perf_counter() - t)
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    done = int(rows[-1]["global_step"])
+    env_s = sum(float(r["env_s"]) for r in rows)
+    learner_s = sum(float(r["learner_s"]) for r in rows)
+    return done / (env_s + learner_s), learner_s / done
 
 
 class Sb3Obs(gym.ObservationWrapper):
@@ -140,7 +154,7 @@ def sb3_rate(episodes, n: int, steps: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=480)
+    parser.add_argument("--steps", type=int, default=960)
     parser.add_argument("--envs", type=int, default=4)
     args = parser.parse_args()
     torch.set_num_threads(2)
@@ -152,21 +166,28 @@ def main() -> None:
 
         torch.save(NIEPretraining(RES).export(), tmp / "nie.pt")
         nie = {"nie": {"name": "pretrained", "checkpoint": str(tmp / "nie.pt"), "freeze": True, "alpha": 3.0}}
-        env = env_only_rate(episodes, args.envs, args.steps)
-        ppo = ours_rate("rgbd", {}, tmp / "episodes" / "train.jsonl", tmp / "ppo", args.envs, args.steps)
-        ours_nie = ours_rate("rgbd", nie, tmp / "episodes" / "train.jsonl", tmp / "nie", args.envs, args.steps)
-        scratch = {"nie": {"name": "scratch", "checkpoint": None, "freeze": False, "alpha": 3.0}}
-        ours_joint = ours_rate("rgbd", scratch, tmp / "episodes" / "train.jsonl", tmp / "joint", args.envs, args.steps)
+        env = env_only_rate(episodes, args.envs, args.steps, with_end=True)
+        env_no_end = env_only_rate(episodes, args.envs, args.steps, with_end=False)
+        runs = {"ours PPO (rgbd)": ({}, "ppo"), "ours NIE (+nie=pretrained)": (nie, "nie")}
+        runs["ours NIE joint (+nie=scratch)"] = (
+            {"nie": {"name": "scratch", "checkpoint": None, "freeze": False, "alpha": 3.0}},
+            "joint",
+        )
+        ours = {
+            name: ours_rate("rgbd", extra, tmp / "episodes" / "train.jsonl", tmp / sub, args.envs, args.steps)
+            for name, (extra, sub) in runs.items()
+        }
         sb3 = sb3_rate(episodes, args.envs, args.steps)
     print(f"{args.envs} envs, {RES} px, {args.steps} steps each, torch threads {torch.get_num_threads()}")
-    print(f"env-only (random actions)      {env:7.1f} steps/s")
-    print(f"ours PPO (rgbd)                {ppo:7.1f} steps/s  {ppo / env:.2f} x env-only  {ppo / sb3:.2f} x sb3")
-    print(
-        f"ours NIE (+nie=pretrained)     {ours_nie:7.1f} steps/s  {ours_nie / env:.2f} x env-only  "
-        f"{ours_nie / sb3:.2f} x sb3"
-    )
-    print(f"ours NIE joint (+nie=scratch)  {ours_joint:7.1f} steps/s  {ours_joint / env:.2f} x env-only")
-    print(f"sb3-contrib RecurrentPPO       {sb3:7.1f} steps/s")
+    print(f"env-only, uniform over 10 actions  {env:7.1f} steps/s  (the untrained policies' workload)")
+    print(f"env-only, no End (long episodes)   {env_no_end:7.1f} steps/s")
+    print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
+    for name, (rate, learner_s) in ours.items():
+        best = 1.0 / (1.0 / env + learner_s)  # env and learner take turns on the same cores
+        print(
+            f"{name:34s} {rate:7.1f} steps/s  {rate / env:.2f} x env-only  {rate / sb3:.2f} x sb3  "
+            f"| learner {learner_s * 1e3:.2f} ms/step, so at most {best / env:.2f} x env-only here"
+        )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ generation:
   search_cells: 6
   tries: 40
 progress: true
+workers: 1              # processes; the output does not depend on it
 
 hydra:
   run:

@@ -67,18 +67,23 @@ class NeuralInteractionEngine(nn.Module):
         """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3)."""
         b = keypoints.shape[0]
         kp_feat = self.keypoint_embed(keypoints.reshape(b, NUM_CATEGORIES, -1))  # B,C,E
-        cat_feat = self.category_embed.weight.expand(b, -1, -1)  # B,C,E
-        act_feat = self.action_embed.weight  # A,E
-        parts = [
-            kp_feat[:, :, None].expand(-1, -1, NUM_ACTIONS, -1),
-            cat_feat[:, :, None].expand(-1, -1, NUM_ACTIONS, -1),
-            act_feat[None, None].expand(b, NUM_CATEGORIES, -1, -1),
-        ]
+        parts = [kp_feat, self.category_embed.weight, self.action_embed.weight]  # B,C,E / C,E / A,E
         if self.config.use_visual:
             if visual is None:
                 raise ValueError("this NIE uses the visual feature; pass visual=(B, visual_dim)")
-            parts.insert(0, visual[:, None, None].expand(-1, NUM_CATEGORIES, NUM_ACTIONS, -1))
-        matrices = self.affine(torch.cat(parts, dim=-1)).reshape(b, NUM_CATEGORIES, NUM_ACTIONS, 3, 4)
+            parts.insert(0, visual)  # B,D
+        # The first layer sees [visual | keypoints | category | action] for every (slot, action).
+        # A linear map of a concatenation is the sum of maps of its parts, so each part goes
+        # through its own columns of the weight once and the sums broadcast to (B,C,A):
+        # the same numbers as concatenating B*C*A rows, about 100x fewer operations.
+        first = self.affine[0]
+        w = first.weight.split([p.shape[-1] for p in parts], dim=1)
+        terms = [p @ wp.T for p, wp in zip(parts, w)]
+        kp, cat, act = terms[-3:]
+        hidden = kp[:, :, None] + cat[None, :, None] + act[None, None] + first.bias
+        if self.config.use_visual:
+            hidden = hidden + terms[0][:, None, None]
+        matrices = self.affine[1:](hidden).reshape(b, NUM_CATEGORIES, NUM_ACTIONS, 3, 4)
         rot, trans = matrices[..., :3], matrices[..., 3]
         moved = torch.einsum("bcaij,bckj->bcaki", rot, keypoints) + trans[:, :, :, None]
         return moved * mask[:, :, None, None, None]

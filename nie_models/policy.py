@@ -104,14 +104,26 @@ class ActorCritic(nn.Module):
         x, aux = self.features(obs)
         t, b = starts.shape
         x = x.reshape(t, b, -1)
-        outs = []
-        for k in range(t):  # reset the memory where a new episode starts
-            state = state * (1.0 - starts[k]).view(1, -1, 1)
-            out, state = self.gru(x[k : k + 1], state)
-            outs.append(out)
-        h = torch.cat(outs).reshape(t * b, -1)
+        h, state = self.recurrent(x, state, starts)
+        h = h.reshape(t * b, -1)
         aux["hidden"] = h
         return self.actor(h), self.critic(h).squeeze(-1), state, aux
+
+    def recurrent(self, x: torch.Tensor, state: torch.Tensor, starts: torch.Tensor):
+        """The GRU over x (T,B,F), its memory zeroed wherever an episode starts.
+
+        One nn.GRU call per span between steps where any environment starts,
+        not one per step: a step-by-step loop makes the backward pass
+        accumulate the GRU's weight gradients once per step, which was most
+        of the PPO update's time on CPU. Same result either way (tested).
+        """
+        cuts = [0, *(k for k in torch.nonzero(starts.any(dim=1)).flatten().tolist() if k > 0), len(x)]
+        outs = []
+        for begin, end in zip(cuts[:-1], cuts[1:]):
+            state = state * (1.0 - starts[begin]).view(1, -1, 1)
+            out, state = self.gru(x[begin:end], state)
+            outs.append(out)
+        return torch.cat(outs), state
 
     def cpca_loss(self, aux: dict, actions: torch.Tensor, starts: torch.Tensor) -> torch.Tensor:
         """InfoNCE: from h_t and a_t pick z_{t+1} among the minibatch's next embeddings."""

@@ -6,13 +6,21 @@ Episodes cycle over the split's scenes; episode k of scene s draws from a
 seed derived from (seed, task, scene, k). Seeds that give no valid episode
 (ObsNav: not blockable, or not solvable by pushes within the search depth)
 are skipped and counted.
+
+``workers=N`` evaluates candidate seeds in N processes (one World each) while
+the parent takes their results in seed order and numbers the episodes, so the
+output is the same for every N. Up to 8N candidates are in flight (a few seeds
+cost far more than the rest); those not needed are dropped at the end.
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
+import signal
 import sys
-from dataclasses import asdict
+from collections import deque
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import hydra
@@ -40,32 +48,110 @@ def generate(
     gen: GenerationConfig,
     resolution: int = 64,
     progress: bool = True,
+    workers: int = 1,
 ) -> tuple[list[EpisodeSpec], int]:
-    """``count`` episodes of a task and split, and how many seeds were skipped."""
+    """``count`` episodes of a task and split, and how many seeds were skipped.
+
+    The result does not depend on ``workers`` (processes evaluating candidate seeds).
+    """
     if task not in TASKS:
         raise ValueError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers={workers!r}; must be an integer >= 1")
     names = resolve_scenes(scenes, split)
-    cfg = WorldConfig()
-    cfg.camera.resolution = resolution
-    world = World(cfg)
-    episodes, skipped, k = [], 0, 0
-    bar = tqdm(total=count, desc=f"{task} {split}", unit="ep", disable=not progress)
-    while len(episodes) < count:
+
+    def candidate(k: int) -> tuple[str, str, int, GenerationConfig]:
         scene = names[k % len(names)]
         index = k // len(names)
         ep_seed = int(stable_rng("rl-episode", seed, task, scene, index).integers(2**63 - 1))
-        spec = GENERATORS[task](world, scene, ep_seed, len(episodes), gen)
-        k += 1
-        if spec is None:
-            skipped += 1
-            if skipped > 20 * count + 100:
-                raise RuntimeError(f"{task}/{split}: {skipped} seeds gave no episode; relax the generation settings")
-            continue
-        episodes.append(spec)
-        bar.update(1)
-    bar.close()
-    world.close()
+        return task, scene, ep_seed, gen
+
+    episodes, skipped = [], 0
+    bar = tqdm(total=count, desc=f"{task} {split}", unit="ep", disable=not progress)
+    try:
+        results = _serial(candidate, resolution) if workers == 1 else _parallel(candidate, resolution, workers)
+        try:
+            while len(episodes) < count:
+                spec = next(results)
+                if spec is None:
+                    skipped += 1
+                    if skipped > 20 * count + 100:
+                        raise RuntimeError(
+                            f"{task}/{split}: {skipped} seeds gave no episode; relax the generation settings"
+                        )
+                    continue
+                if workers > 1:  # generated with running number 0; give it its own
+                    placeholder = _episode_id(spec.task, spec.scene, 0)
+                    if spec.episode_id != placeholder:
+                        raise RuntimeError(f"episode id {spec.episode_id!r}, expected {placeholder!r}")
+                    spec = replace(spec, episode_id=_episode_id(spec.task, spec.scene, len(episodes)))
+                episodes.append(spec)
+                bar.update(1)
+        finally:
+            results.close()  # closes the World or terminates the pool
+    finally:
+        bar.close()
     return episodes, skipped
+
+
+def _episode_id(task: str, scene: str, index: int) -> str:
+    """The id rl.tasks gives the episode with running number ``index``."""
+    return f"{task}-{scene}-{index:05d}"
+
+
+def _make_world(resolution: int) -> World:
+    cfg = WorldConfig()
+    cfg.camera.resolution = resolution
+    return World(cfg)
+
+
+def _serial(candidate, resolution: int):
+    """Candidates k = 0, 1, 2, ... evaluated in this process; the running number is the real one."""
+    world = _make_world(resolution)
+    try:
+        k, made = 0, 0
+        while True:
+            task, scene, ep_seed, gen = candidate(k)
+            spec = GENERATORS[task](world, scene, ep_seed, made, gen)
+            made += spec is not None
+            k += 1
+            yield spec
+    finally:
+        world.close()
+
+
+_world: World | None = None
+LOOKAHEAD = 8  # candidates in flight per worker
+
+
+def _init_worker(resolution: int) -> None:
+    global _world
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it terminates the pool
+    _world = _make_world(resolution)
+
+
+def _work(args) -> EpisodeSpec | None:
+    task, scene, ep_seed, gen = args
+    return GENERATORS[task](_world, scene, ep_seed, 0, gen)
+
+
+def _parallel(candidate, resolution: int, workers: int):
+    """Candidates evaluated by a pool, yielded in k order.
+
+    At most ``LOOKAHEAD * workers`` are in flight, so that the other workers go on
+    while one is on a slow seed (one can cost a minute where most cost a second).
+    """
+    pool = mp.get_context("fork").Pool(workers, initializer=_init_worker, initargs=(resolution,))
+    try:
+        pending, k = deque(), 0
+        while True:
+            while len(pending) < LOOKAHEAD * workers:
+                pending.append(pool.apply_async(_work, (candidate(k),)))
+                k += 1
+            yield pending.popleft().get()
+    finally:
+        pool.terminate()  # drops the look-ahead; also on errors and Ctrl-C
+        pool.join()
 
 
 def write(out: Path, split: str, episodes: list[EpisodeSpec], meta: dict) -> Path:
@@ -101,7 +187,15 @@ def main(cfg: DictConfig) -> None:
     try:
         gen = GenerationConfig(**c["generation"])
         episodes, skipped = generate(
-            c["task"], c["split"], c["scenes"], c["count"], c["seed"], gen, c["resolution"], c["progress"]
+            c["task"],
+            c["split"],
+            c["scenes"],
+            c["count"],
+            c["seed"],
+            gen,
+            c["resolution"],
+            c["progress"],
+            c["workers"],
         )
     except (ValueError, RuntimeError) as err:
         print(f"error: {err}", file=sys.stderr)

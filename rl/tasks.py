@@ -58,7 +58,8 @@ class EpisodeSpec:
 
 @dataclass
 class GenerationConfig:
-    min_distance_m: float = 2.0  # start-target geodesic (ObsNav) / object-target distance (ObjPlace)
+    # start-target geodesic (ObsNav) / object-target straight-line distance (ObjPlace)
+    min_distance_m: float = 2.0
     max_distance_m: float = 6.0
     max_obstacles: int = 4
     search_depth: int = 2  # pushes the solvability search may chain
@@ -235,7 +236,8 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     obj_cell = grid.nearest_free_cell(pose[0], pose[1])
     free = np.argwhere(grid.free(with_movables=True))
     centres = (free + 0.5) * grid.cell
-    far = centres[np.linalg.norm(centres - pose[:2], axis=1) >= cfg.min_distance_m]
+    distance = np.linalg.norm(centres - pose[:2], axis=1)
+    far = centres[(distance >= cfg.min_distance_m) & (distance <= cfg.max_distance_m)]
     if not len(far) or obj_cell is None:
         return None
     target = tuple(float(v) for v in far[rng.integers(len(far))])

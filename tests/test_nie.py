@@ -45,6 +45,28 @@ def test_identity_initialised_nie_is_the_static_predictor():
         torch.testing.assert_close(predicted, kp[:, :, None].expand_as(predicted), rtol=0, atol=0)
 
 
+def test_split_first_layer_equals_the_affine_mlp_on_concatenated_inputs():
+    """predict() applies the first layer part by part; it must equal the MLP on [visual|kp|cat|act] rows."""
+    torch.manual_seed(0)
+    kp, mask = random_inputs()
+    for use_visual in (True, False):
+        nie = NeuralInteractionEngine(NIEConfig(use_visual=use_visual))
+        torch.nn.init.normal_(nie.affine[-1].weight, std=0.1)  # away from the identity start
+        visual = torch.randn(3, 512) if use_visual else None
+        b, c, a = 3, 20, NUM_ACTIONS
+        rows = [
+            nie.keypoint_embed(kp.reshape(b, c, -1))[:, :, None].expand(-1, -1, a, -1),
+            nie.category_embed.weight[None, :, None].expand(b, -1, a, -1),
+            nie.action_embed.weight[None, None].expand(b, c, -1, -1),
+        ]
+        if use_visual:
+            rows.insert(0, visual[:, None, None].expand(-1, c, a, -1))
+        m = nie.affine(torch.cat(rows, -1)).reshape(b, c, a, 3, 4)
+        expected = torch.einsum("bcaij,bckj->bcaki", m[..., :3], kp) + m[..., 3][:, :, :, None]
+        expected = expected * mask[:, :, None, None, None]
+        torch.testing.assert_close(nie.predict(kp, mask.float(), visual), expected, rtol=1e-5, atol=1e-5)
+
+
 def test_loss_ignores_unobserved_objects_and_boundary_crossing_transitions():
     kp, mask = random_inputs(b=4)
     mask[:, 0] = True

@@ -68,6 +68,15 @@ def test_objplace_targets_are_at_least_2m_from_the_object(objplace_episodes):
         assert np.hypot(x - spec.target[0], y - spec.target[1]) >= 2.0 - 0.26  # the object sits within a cell
 
 
+def test_objplace_targets_respect_the_maximum_distance(sim):
+    cfg = GenerationConfig(min_distance_m=2.0, max_distance_m=2.5)
+    eps = [e for e in (generate_objplace(sim, "kitchen_03", 2000 + i, i, cfg) for i in range(4)) if e is not None]
+    assert eps
+    for spec in eps:
+        _, _, x, y, _ = spec.objects[spec.target_object]
+        assert 2.0 <= np.hypot(x - spec.target[0], y - spec.target[1]) <= 2.5
+
+
 def test_env_checker_passes(obsnav_episodes, objplace_episodes):
     check_env(
         InteractiveNavEnv("obsnav", obsnav_episodes, WORLD, segmentation=True, keypoints=True), skip_render_check=True
@@ -204,6 +213,34 @@ def test_gru_state_resets_at_episode_starts():
     with torch.no_grad():
         leaky, _, _, _ = policy(obs, h0, torch.zeros(T, B))
     assert not torch.allclose(leaky.reshape(T, B, -1)[3:, 0], fresh, atol=1e-4)
+
+
+def test_gru_spans_match_a_step_by_step_loop():
+    """The GRU runs once per span between episode starts; outputs and gradients equal a per-step loop."""
+    torch.manual_seed(0)
+    policy = zoo.build("rgbd", "obsnav", RES)
+    T, B, F_ = 12, 3, policy.gru.input_size
+    x = torch.randn(T, B, F_)
+    h0 = torch.randn(1, B, policy.config.hidden)
+    starts = torch.zeros(T, B)
+    starts[0, 1] = starts[4, 0] = starts[4, 2] = starts[9, 1] = 1.0
+
+    def step_by_step():
+        state, outs = h0, []
+        for k in range(T):
+            state = state * (1.0 - starts[k]).view(1, -1, 1)
+            out, state = policy.gru(x[k : k + 1], state)
+            outs.append(out)
+        return torch.cat(outs), state
+
+    results = []
+    for run in (step_by_step, lambda: policy.recurrent(x, h0, starts)):
+        policy.zero_grad()
+        out, last = run()
+        (out.square().sum() + last.sum()).backward()
+        results.append((out.detach(), last.detach(), policy.gru.weight_hh_l0.grad.clone()))
+    for a, b in zip(*results):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
 
 
 def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):

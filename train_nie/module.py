@@ -93,7 +93,10 @@ class NIEPretraining(L.LightningModule):
                 self.log(f"{split}/{name}", value, batch_size=int(n), sync_dist=True, prog_bar=name == "loss")
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        # fused: one kernel for all parameters, several times faster on CPU
+        return torch.optim.Adam(
+            self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay, fused=True
+        )
 
     # ---------------------------------------------------------------- export
     def export(self) -> dict:
