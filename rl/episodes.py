@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 import collect.config  # noqa: F401  (resolvers)
 from data.atomic import write_json_atomic, write_text_atomic
-from rl.tasks import EPISODES_VERSION, GENERATORS, TASKS, EpisodeSpec, GenerationConfig
+from rl.tasks import EPISODES_VERSION, GENERATORS, TASKS, EpisodeSpec, GenerationConfig, episode_id
 from sim.config import CONF_DIR, WorldConfig
 from sim.scenes import resolve_scenes
 from sim.seeding import stable_rng
@@ -81,10 +81,10 @@ def generate(
                         )
                     continue
                 if workers > 1:  # generated with running number 0; give it its own
-                    placeholder = _episode_id(spec.task, spec.scene, 0)
+                    placeholder = episode_id(spec.task, spec.scene, 0)
                     if spec.episode_id != placeholder:
                         raise RuntimeError(f"episode id {spec.episode_id!r}, expected {placeholder!r}")
-                    spec = replace(spec, episode_id=_episode_id(spec.task, spec.scene, len(episodes)))
+                    spec = replace(spec, episode_id=episode_id(spec.task, spec.scene, len(episodes)))
                 episodes.append(spec)
                 bar.update(1)
         finally:
@@ -92,11 +92,6 @@ def generate(
     finally:
         bar.close()
     return episodes, skipped
-
-
-def _episode_id(task: str, scene: str, index: int) -> str:
-    """The id rl.tasks gives the episode with running number ``index``."""
-    return f"{task}-{scene}-{index:05d}"
 
 
 def _make_world(resolution: int) -> World:

@@ -67,6 +67,11 @@ class GenerationConfig:
     tries: int = 40
 
 
+def episode_id(task: str, scene: str, index: int) -> str:
+    """The id of the ``index``-th episode of a dataset (the running number over its scenes)."""
+    return f"{task}-{scene}-{index:05d}"
+
+
 def load_episode(world: World, spec: EpisodeSpec) -> None:
     """Rebuild an episode in the world: scene, agent, objects, exactly as generated."""
     world.load_scene(spec.scene)
@@ -137,7 +142,7 @@ def generate_obsnav(world: World, scene: str, seed: int, index: int, cfg: Genera
         return None
     return EpisodeSpec(
         "obsnav",
-        f"obsnav-{scene}-{index:05d}",
+        episode_id("obsnav", scene, index),
         scene,
         spec.split,
         seed,
@@ -249,7 +254,7 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     objects = ((obj.category, obj.spec.variant, float(pose[0]), float(pose[1]), yaw),)
     return EpisodeSpec(
         "objplace",
-        f"objplace-{scene}-{index:05d}",
+        episode_id("objplace", scene, index),
         scene,
         spec.split,
         seed,
