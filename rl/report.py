@@ -3,7 +3,9 @@
 Gathers ``runs/rl/*/eval_<split>.json`` (written by ``python -m rl.eval``)
 into the layout of the paper's tables: one row per method, SR (%), FDT (m)
 and SPL (%) per task, as markdown and CSV, and plots every run's training
-curves (success rate and SPL against steps) into one PNG.
+curves (success rate and SPL against steps) into one PNG. Several folders
+(``--runs runs/seed0 runs/seed1``, one per seed) give means over the runs,
+with each run's SR beside the mean.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import sys
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -62,28 +65,44 @@ def plot_training(metrics_csvs, out: Path, title: str = "") -> None:
     plt.close(fig)
 
 
-def gather(runs: Path, split: str) -> dict:
-    """{task: {method key: metrics}} from runs/rl/<task>-<method>/eval_<split>.json."""
+def gather(runs, split: str) -> dict:
+    """{task: {method key: [metrics, one per runs folder]}} from <runs>/<task>-<method>/eval_<split>.json.
+
+    ``runs`` is one folder or several (one per seed, say): a method found in
+    several folders gets one entry from each, in the order given.
+    """
+    folders = [Path(runs)] if isinstance(runs, (str, Path)) else [Path(r) for r in runs]
     table: dict = {}
-    for path in sorted(runs.glob(f"*/eval_{split}.json")):
-        result = json.loads(path.read_text())
-        task, _, method = path.parent.name.partition("-")
-        table.setdefault(task, {})[method] = result["overall"]
+    for folder in folders:
+        for path in sorted(folder.glob(f"*/eval_{split}.json")):
+            result = json.loads(path.read_text())
+            task, _, method = path.parent.name.partition("-")
+            table.setdefault(task, {}).setdefault(method, []).append(result["overall"])
     return table
+
+
+def _cells(results: list[dict]) -> list[str]:
+    """Mean SR, FDT, SPL over the runs; with several runs the SR of each follows in brackets."""
+    mean = {k: float(np.mean([r[k] for r in results])) for k in ("success", "fdt", "spl")}
+    sr = f"{100 * mean['success']:.1f}"
+    if len(results) > 1:
+        sr += " (" + " / ".join(f"{100 * r['success']:.0f}" for r in results) + ")"
+    return [sr, f"{mean['fdt']:.3f}", f"{100 * mean['spl']:.1f}"]
 
 
 def write_tables(table: dict, out: Path, split: str) -> str:
     methods = [m for m in METHODS if any(m in t for t in table.values())]
     methods += sorted({m for t in table.values() for m in t} - set(methods))
     tasks = [t for t in ("obsnav", "objplace") if t in table]
-    head = "| method | " + " | ".join(f"{t} SR % | {t} FDT m | {t} SPL %" for t in tasks) + " |"
-    lines = [f"Results on the {split} split", "", head, "|---|" + "---|" * (3 * len(tasks))]
+    head = "| method | " + " | ".join(f"{t} SR % | {t} FDT m | {t} SPL % | runs" for t in tasks) + " |"
+    lines = [f"Results on the {split} split (means over runs; SR of each run in brackets)", ""]
+    lines += [head, "|---|" + "---|" * (4 * len(tasks))]
     rows = []
     for m in methods:
         cells = []
         for t in tasks:
-            r = table[t].get(m)
-            cells += [f"{100 * r['success']:.1f}", f"{r['fdt']:.3f}", f"{100 * r['spl']:.1f}"] if r else ["", "", ""]
+            results = table[t].get(m)
+            cells += [*_cells(results), str(len(results))] if results else ["", "", "", "0"]
         lines.append(f"| {METHODS.get(m, m)} | " + " | ".join(cells) + " |")
         rows.append([METHODS.get(m, m), *cells])
     text = "\n".join(lines) + "\n"
@@ -91,24 +110,28 @@ def write_tables(table: dict, out: Path, split: str) -> str:
     (out / f"table_{split}.md").write_text(text)
     with open(out / f"table_{split}.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["method", *[f"{t}_{k}" for t in tasks for k in ("sr", "fdt", "spl")]])
+        w.writerow(["method", *[f"{t}_{k}" for t in tasks for k in ("sr", "fdt", "spl", "runs")]])
         w.writerows(rows)
     return text
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rl.report", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--runs", default="runs/rl")
+    parser.add_argument("--runs", nargs="+", default=["runs/rl"], help="one folder of runs, or one per seed")
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", default="runs/report")
     args = parser.parse_args(argv)
-    runs, out = Path(args.runs), Path(args.out)
+    runs, out = [Path(r) for r in args.runs], Path(args.out)
     table = gather(runs, args.split)
     if not table:
-        print(f"error: no {runs}/*/eval_{args.split}.json; run `python -m rl.eval run=DIR` first", file=sys.stderr)
+        where = ", ".join(f"{r}/*/eval_{args.split}.json" for r in runs)
+        print(f"error: no {where}; run `python -m rl.eval run=DIR` first", file=sys.stderr)
         return 2
     print(write_tables(table, out, args.split))
-    curves = {p.parent.name: p for p in sorted(runs.glob("*/metrics.csv"))}
+    curves = {}
+    for r in runs:  # with several folders a curve is named folder/run
+        for p in sorted(r.glob("*/metrics.csv")):
+            curves[f"{r.name}/{p.parent.name}" if len(runs) > 1 else p.parent.name] = p
     if curves:
         plot_training(curves, out / "training_curves.png", "training curves")
     print(f"wrote {out}/table_{args.split}.md, .csv and training_curves.png")

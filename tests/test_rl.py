@@ -357,8 +357,14 @@ def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
             json.dumps({"overall": {"success": sr, "fdt": 1.5, "spl": sr / 2, "episodes": 4}})
         )
     text = write_tables(gather(tmp_path, "test"), tmp_path / "report", "test")
-    assert "| PPO | 25.0 | 1.500 | 12.5 |" in text and "NIE (pretrained)" in text and "CPC|A" in text
+    assert "| PPO | 25.0 | 1.500 | 12.5 | 1 |" in text and "NIE (pretrained)" in text and "CPC|A" in text
     assert (tmp_path / "report" / "table_test.csv").exists()
+    # a second seed's folder: means over the two runs, each run's SR in brackets
+    seed1 = tmp_path / "seed1" / "obsnav-rgbd"
+    seed1.mkdir(parents=True)
+    seed1.joinpath("eval_test.json").write_text(json.dumps({"overall": {"success": 0.75, "fdt": 0.5, "spl": 0.5}}))
+    text = write_tables(gather([tmp_path, tmp_path / "seed1"], "test"), tmp_path / "report2", "test")
+    assert "| PPO | 50.0 (25 / 75) | 1.000 | 31.2 | 2 |" in text
 
 
 def test_a_frozen_engine_gives_the_same_features_from_the_rollout_cache():
