@@ -19,7 +19,7 @@ demo: $(STAMP)  ## the whole pipeline on small settings (~10 min on 2 cores)
 	$(BIN)/python -m collect --scenes kitchens
 	$(BIN)/python -m data.inspect datasets/kitchens
 	$(BIN)/python -m train_nie data=datasets/kitchens
-	$(BIN)/python -m rl.episodes task=obsnav split=train scenes=kitchens count=40
+	$(BIN)/python -m rl.episodes task=obsnav split=train scenes=kitchens count=40 workers=2
 	$(BIN)/python -m rl.episodes task=obsnav split=test scenes=kitchens count=10
 	$(BIN)/python -m rl.train +nie=pretrained total_steps=3000
 	$(BIN)/python -m rl.eval run=runs/rl/obsnav-nie-pretrained count=10 max_episode_steps=200

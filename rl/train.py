@@ -8,7 +8,8 @@ alpha * L_NIE. Writes ``out``: ``metrics.csv``, TensorBoard events,
 
 Beyond one process: ``torchrun --nproc_per_node=K -m rl.train ...`` runs K
 decentralised PPO workers, each with its own environments, averaging
-gradients (gloo on CPU, nccl on GPUs); rank 0 writes the outputs.
+gradients (gloo on CPU, nccl on GPUs); all start from rank 0's weights, rank 0
+writes the outputs, and the run fails if the ranks' weights ever differ.
 """
 
 from __future__ import annotations
@@ -134,17 +135,21 @@ def train(cfg: dict) -> Path:
         policy.load_state_dict(ckpt["policy"])
         optimizer.load_state_dict(ckpt["optimizer"])
         start_update, global_step = ckpt["update"], ckpt["global_step"]
-        rng.bit_generator.state = ckpt["rng"]
+        if rank == 0:  # the other ranks keep their own minibatch order
+            rng.bit_generator.state = ckpt["rng"]
         print(f"resumed {out} at update {start_update}/{num_updates}")
+    if distributed:  # every rank starts from rank 0's weights; only the seeds of sampling differ
+        for tensor in policy.state_dict().values():
+            dist.broadcast(tensor, 0)
     envs = make_envs(cfg, episodes, rank)
     obs, _ = envs.reset(seed=cfg["seed"] * 1000 + rank * 100)
     obs = to_tensors(obs)
     n = cfg["num_envs"]
     state = policy.initial_state(n)
     start = torch.ones(n)
-    metrics_file = open(out / "metrics.csv", "a", newline="")
-    writer = csv.writer(metrics_file)
-    if metrics_file.tell() == 0:
+    metrics_file = open(out / "metrics.csv", "a", newline="") if rank == 0 else None
+    writer = csv.writer(metrics_file) if rank == 0 else None
+    if rank == 0 and metrics_file.tell() == 0:
         writer.writerow(
             [
                 "update",
@@ -258,8 +263,10 @@ def train(cfg: dict) -> Path:
                 save_checkpoint(ckpt_path, policy, optimizer, upd + 1, global_step, rng, cfg)
     bar.close()
     envs.close()
-    metrics_file.close()
+    if distributed:
+        check_ranks_agree(policy)
     if rank == 0:
+        metrics_file.close()
         torch.save(
             {"config": cfg, "policy_config": policy.config.__dict__, "policy": policy.state_dict()}, out / "policy.pt"
         )
@@ -270,6 +277,17 @@ def train(cfg: dict) -> Path:
     if distributed:
         dist.destroy_process_group()
     return out
+
+
+def check_ranks_agree(policy: ActorCritic) -> None:
+    """Decentralised PPO keeps one model: every rank must end with rank 0's weights."""
+    mine = torch.cat([p.detach().flatten() for p in policy.parameters()])
+    ref = mine.clone()
+    dist.broadcast(ref, 0)
+    if not torch.equal(mine, ref):
+        raise RuntimeError(
+            f"rank {dist.get_rank()}'s weights differ from rank 0's (max {float((mine - ref).abs().max()):.3g})"
+        )
 
 
 def save_checkpoint(path: Path, policy, optimizer, update_index, global_step, rng, cfg) -> None:

@@ -1,3 +1,4 @@
+import csv
 import json
 import subprocess
 import sys
@@ -327,8 +328,12 @@ def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys)
     assert "resumed" in capsys.readouterr().out
     second = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
     assert second["update"] == 2 and second["global_step"] == 40
-    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
-    assert [r.split(",")[0] for r in rows[1:]] == ["1", "2"]  # one row per update, none repeated
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert [r["update"] for r in rows] == ["1", "2"]  # one row per update, none repeated
+    for r in rows:  # the update's wall time splits into env wait and learner time
+        env_s, learner_s = float(r["env_s"]), float(r["learner_s"])
+        assert env_s > 0 and learner_s > 0
+        assert 20 / (env_s + learner_s) == pytest.approx(float(r["steps_per_s"]), rel=0.05)
 
 
 def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
@@ -385,3 +390,20 @@ def test_a_frozen_engine_gives_the_same_features_from_the_rollout_cache():
     torch.testing.assert_close(fresh, cached, rtol=0, atol=0)
     policy.nie.requires_grad_(True)  # a trained engine never uses the cache
     assert not policy.nie_frozen
+
+
+def test_torchrun_decentralised_ppo_keeps_one_model(tmp_path, obsnav_episodes):
+    """Two ranks over gloo: gradients averaged, one set of outputs, and rl.train's own
+    end-of-run check that every rank holds rank 0's weights passes."""
+    from rl.episodes import write
+
+    write(tmp_path / "eps", "train", obsnav_episodes, {})
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "rl.train"]
+    cmd += [f"episodes={tmp_path / 'eps' / 'train.jsonl'}", f"out={tmp_path / 'run'}", f"resolution={RES}"]
+    cmd += ["vector=sync", "num_envs=1", "ppo.rollout=10", "total_steps=40", "max_episode_steps=20"]
+    cmd += ["progress=false", "torch_threads=1"]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert [r["global_step"] for r in rows] == ["20", "40"]  # 2 ranks x 1 env x 10 steps per update, one writer
+    assert (tmp_path / "run" / "policy.pt").exists()
