@@ -9,7 +9,7 @@ alpha * L_NIE. Writes ``out``: ``metrics.csv``, TensorBoard events,
 Beyond one process: ``torchrun --nproc_per_node=K -m rl.train ...`` runs K
 decentralised PPO workers, each with its own environments, averaging
 gradients (gloo on CPU, nccl on GPUs); all start from rank 0's weights, rank 0
-writes the outputs, and the run fails if the ranks' weights ever differ.
+writes the outputs, and the run fails if the ranks' weights differ at the end.
 """
 
 from __future__ import annotations
