@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 import collect.config  # noqa: F401  (resolvers)
 from data.atomic import write_json_atomic, write_text_atomic
-from rl.tasks import EPISODES_VERSION, GENERATORS, TASKS, EpisodeSpec, GenerationConfig, episode_id
+from rl.tasks import EPISODES_VERSION, TASKS, EpisodeSpec, GenerationConfig, episode_id, generate_episode
 from sim.config import CONF_DIR, WorldConfig
 from sim.scenes import resolve_scenes
 from sim.seeding import stable_rng
@@ -107,7 +107,7 @@ def _serial(candidate, resolution: int):
         k, made = 0, 0
         while True:
             task, scene, ep_seed, gen = candidate(k)
-            spec = GENERATORS[task](world, scene, ep_seed, made, gen)
+            spec = generate_episode(task, world, scene, ep_seed, made, gen)
             made += spec is not None
             k += 1
             yield spec
@@ -127,7 +127,7 @@ def _init_worker(resolution: int) -> None:
 
 def _work(args) -> EpisodeSpec | None:
     task, scene, ep_seed, gen = args
-    return GENERATORS[task](_world, scene, ep_seed, 0, gen)
+    return generate_episode(task, _world, scene, ep_seed, 0, gen)
 
 
 def _parallel(candidate, resolution: int, workers: int):

@@ -272,3 +272,20 @@ def pb_yaw(pose: np.ndarray) -> float:
 
 
 GENERATORS = {"obsnav": generate_obsnav, "objplace": generate_objplace}
+
+
+def generate_episode(task: str, world: World, scene: str, seed: int, index: int, cfg: GenerationConfig):
+    """One episode of a task, or None if this seed gives none or its episode would not load.
+
+    An object records the pose it settled to, which can touch a wall; the
+    world refuses to spawn an object into contact, so an episode is kept only
+    if it rebuilds from its spec, as every env reset will rebuild it.
+    """
+    spec = GENERATORS[task](world, scene, seed, index, cfg)
+    if spec is None:
+        return None
+    try:
+        load_episode(world, spec)
+    except ValueError:
+        return None
+    return spec

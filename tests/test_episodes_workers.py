@@ -4,7 +4,7 @@ import multiprocessing as mp
 
 import pytest
 
-from rl import episodes
+from rl import episodes, tasks
 from rl.episodes import generate
 from rl.tasks import GenerationConfig
 
@@ -41,7 +41,25 @@ def test_an_error_in_a_worker_reaches_the_caller(monkeypatch):
     def broken(world, scene, seed, index, cfg):
         raise ZeroDivisionError(scene)
 
-    monkeypatch.setitem(episodes.GENERATORS, "obsnav", broken)  # the forked workers inherit it
+    monkeypatch.setitem(tasks.GENERATORS, "obsnav", broken)  # the forked workers inherit it
     with pytest.raises(ZeroDivisionError):
         _generate(2)
     assert mp.active_children() == []
+
+
+def test_an_episode_that_would_not_reload_is_skipped():
+    """This seed's desk settles against a wall; spawning it there again is refused, so
+    generation must skip the seed rather than store an episode every reset would fail on."""
+    from rl.tasks import generate_episode, load_episode
+    from sim.config import WorldConfig
+    from sim.world import World
+
+    cfg = WorldConfig()
+    cfg.camera.resolution = 40
+    seed, gen = 8543304834420022955, GenerationConfig(min_distance_m=2.0, max_distance_m=3.0)
+    with World(cfg) as world:
+        raw = tasks.GENERATORS["objplace"](world, "bedroom_13", seed, 0, gen)
+        assert raw is not None
+        with pytest.raises(ValueError, match="not free floor"):
+            load_episode(world, raw)
+        assert generate_episode("objplace", world, "bedroom_13", seed, 0, gen) is None
