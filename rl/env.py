@@ -94,7 +94,13 @@ class InteractiveNavEnv(gym.Env):
             index = int(self._order[self._next % len(self._order)])
             self._next += 1
         self.spec_now = self.episodes[index]
-        load_episode(self.world, self.spec_now)
+        try:
+            load_episode(self.world, self.spec_now)
+        except ValueError as err:
+            raise ValueError(
+                f"episode {self.spec_now.episode_id} does not rebuild ({err}); episode files made before "
+                "rl.episodes checked this can hold such episodes: regenerate them with `python -m rl.episodes`"
+            ) from err
         self._kp = self._kp_batch = None
         self.tracker = EpisodeTracker(self.world, self.spec_now)
         obs = self._observation()
