@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 NUM_CATEGORIES = 20
@@ -89,22 +90,34 @@ class NeuralInteractionEngine(nn.Module):
         return moved * mask[:, :, None, None, None]
 
     def encode(self, keypoints: torch.Tensor, predicted: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """Centroids before/after -> attention over observed slots per action -> (B, A*summary_dim)."""
+        """Centroids before/after -> attention over observed slots per action -> (B, A*summary_dim).
+
+        For each action the slots' tokens [state before | state after | category]
+        attend to each other (``self.attention``'s weights, multi-head) and the
+        observed slots' outputs are averaged. Two linear maps are applied where
+        they cost least, with the same result as on the full (B*A, C, T) tokens:
+        the input projection part by part (only the state after depends on the
+        action), and the output projection after the average (it is linear).
+        """
         b = keypoints.shape[0]
         s = self.state_encoder(keypoints.mean(dim=2))  # B,C,S
         s_a = self.state_encoder(predicted.mean(dim=3))  # B,C,A,S
-        cat = self.category_embed.weight.expand(b, -1, -1)
-        tokens = torch.cat(
-            [s[:, :, None].expand(-1, -1, NUM_ACTIONS, -1), s_a, cat[:, :, None].expand(-1, -1, NUM_ACTIONS, -1)], -1
-        )
-        tokens = tokens.permute(0, 2, 1, 3).reshape(b * NUM_ACTIONS, NUM_CATEGORIES, -1)  # (B*A), C, T
+        cat = self.category_embed.weight  # C,E
+        att = self.attention
+        w_s, w_sa, w_cat = att.in_proj_weight.split([s.shape[-1], s_a.shape[-1], cat.shape[-1]], dim=1)
+        qkv = (s @ w_s.T)[:, :, None] + s_a @ w_sa.T + (cat @ w_cat.T)[None, :, None] + att.in_proj_bias
+        qkv = qkv.permute(0, 2, 1, 3).reshape(b * NUM_ACTIONS, NUM_CATEGORIES, -1)  # (B*A), C, 3T
+        heads = att.num_heads
+        q, k, v = (x.unflatten(-1, (heads, -1)).transpose(1, 2) for x in qkv.chunk(3, dim=-1))  # (B*A),H,C,T/H
         observed = mask[:, None].expand(-1, NUM_ACTIONS, -1).reshape(b * NUM_ACTIONS, NUM_CATEGORIES)
         # Attention needs at least one key: give empty scenes one dummy key, zeroed below.
         any_obs = observed.any(dim=1, keepdim=True)
         keys_ok = observed | ~any_obs
-        attended, _ = self.attention(tokens, tokens, tokens, key_padding_mask=~keys_ok, need_weights=False)
+        attended = F.scaled_dot_product_attention(q, k, v, attn_mask=keys_ok[:, None, None, :])
+        attended = attended.transpose(1, 2).flatten(2)  # (B*A), C, T
         weights = observed.float()
         pooled = (attended * weights[..., None]).sum(1) / weights.sum(1, keepdim=True).clamp(min=1.0)
+        pooled = att.out_proj(pooled)  # = the average of the projected outputs when a slot is observed
         return self.summary(pooled).reshape(b, -1) * any_obs.reshape(b, NUM_ACTIONS)[:, :1]
 
     def forward(self, keypoints, mask, visual=None) -> tuple[torch.Tensor, torch.Tensor]:

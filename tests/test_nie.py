@@ -67,6 +67,32 @@ def test_split_first_layer_equals_the_affine_mlp_on_concatenated_inputs():
         torch.testing.assert_close(nie.predict(kp, mask.float(), visual), expected, rtol=1e-5, atol=1e-5)
 
 
+def test_encode_equals_multihead_attention_over_all_slot_action_tokens():
+    """encode() projects part by part and pools before the output projection; check it
+    against nn.MultiheadAttention on the full (B*A, C, T) tokens, then averaging."""
+    torch.manual_seed(0)
+    kp, mask = random_inputs(b=4)
+    mask[3] = False  # a scene with nothing in view
+    nie = NeuralInteractionEngine(NIEConfig())
+    torch.nn.init.normal_(nie.affine[-1].weight, std=0.1)
+    predicted = nie.predict(kp, mask.float(), torch.randn(4, 512))
+    b, c, a = 4, 20, NUM_ACTIONS
+    s = nie.state_encoder(kp.mean(dim=2))
+    s_a = nie.state_encoder(predicted.mean(dim=3))
+    cat = nie.category_embed.weight.expand(b, -1, -1)
+    tokens = torch.cat([s[:, :, None].expand(-1, -1, a, -1), s_a, cat[:, :, None].expand(-1, -1, a, -1)], -1)
+    tokens = tokens.permute(0, 2, 1, 3).reshape(b * a, c, -1)
+    observed = mask[:, None].expand(-1, a, -1).reshape(b * a, c)
+    any_obs = observed.any(dim=1, keepdim=True)
+    attended, _ = nie.attention(tokens, tokens, tokens, key_padding_mask=~(observed | ~any_obs), need_weights=False)
+    w = observed.float()
+    pooled = (attended * w[..., None]).sum(1) / w.sum(1, keepdim=True).clamp(min=1.0)
+    expected = nie.summary(pooled).reshape(b, -1) * any_obs.reshape(b, a)[:, :1]
+    got = nie.encode(kp, predicted, mask)
+    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+    assert got[3].abs().sum() == 0 and got[:3].abs().sum() > 0
+
+
 def test_loss_ignores_unobserved_objects_and_boundary_crossing_transitions():
     kp, mask = random_inputs(b=4)
     mask[:, 0] = True
