@@ -46,19 +46,32 @@ def _read_curve(path: Path):
 
 
 def plot_training(metrics_csvs, out: Path, title: str = "") -> None:
-    """Success rate and SPL (last 100 episodes) against steps, one line per run."""
+    """Success rate and SPL (last 100 episodes) against steps, one line per run.
+
+    ``metrics_csvs``: a path, or {name: path or [paths]}. A name with several
+    runs (seeds) is drawn as their mean, with the band between the lowest and
+    the highest run.
+    """
     if isinstance(metrics_csvs, (str, Path)):
         metrics_csvs = {title or Path(metrics_csvs).parent.name: Path(metrics_csvs)}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name, path in metrics_csvs.items():
-        steps, sr, spl = _read_curve(path)
-        axes[0].plot(steps, sr, label=name)
-        axes[1].plot(steps, spl, label=name)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
+    colours = plt.colormaps["tab10"].colors
+    for k, (name, paths) in enumerate(metrics_csvs.items()):
+        paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
+        curves = [_read_curve(p) for p in paths]
+        grid = np.asarray(curves[0][0] if len(curves) == 1 else np.linspace(0, min(c[0][-1] for c in curves), 200))
+        style = {"color": colours[k % len(colours)], "linestyle": "--" if name.startswith("objplace") else "-"}
+        label = name if len(paths) == 1 else f"{name} (mean of {len(paths)}, band: min-max)"
+        for ax, column in zip(axes, (1, 2)):
+            values = np.array([np.interp(grid, c[0], np.nan_to_num(c[column])) for c in curves])
+            ax.plot(grid, values.mean(0), label=label, **style)
+            if len(paths) > 1:
+                ax.fill_between(grid, values.min(0), values.max(0), color=style["color"], alpha=0.15, lw=0)
     for ax, label in zip(axes, ("success rate (train, last 100 episodes)", "SPL (train)")):
         ax.set_xlabel("environment steps")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    axes[1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -128,10 +141,10 @@ def main(argv=None) -> int:
         print(f"error: no {where}; run `python -m rl.eval run=DIR` first", file=sys.stderr)
         return 2
     print(write_tables(table, out, args.split))
-    curves = {}
-    for r in runs:  # with several folders a curve is named folder/run
+    curves: dict[str, list[Path]] = {}
+    for r in runs:  # the same run name in several folders: one curve, their mean
         for p in sorted(r.glob("*/metrics.csv")):
-            curves[f"{r.name}/{p.parent.name}" if len(runs) > 1 else p.parent.name] = p
+            curves.setdefault(p.parent.name, []).append(p)
     if curves:
         plot_training(curves, out / "training_curves.png", "training curves")
     print(f"wrote {out}/table_{args.split}.md, .csv and training_curves.png")
