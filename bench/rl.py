@@ -11,13 +11,14 @@ Measures, on the same ObsNav episodes and env settings:
 - our PPO (rgbd) and NIE (nie) training: env steps/s of rl.train's loop
   (rollouts of 30 steps and the 3-epoch update), from its metrics.csv, so
   start-up (imports, env processes) is left out; and how that time splits
-  between waiting on the envs and the learner (forward passes and update);
+  between waiting on the envs and the learner;
 - sb3-contrib's RecurrentPPO on the same envs with a comparable network
   (a NatureCNN per image, LSTM 512; depth given as uint8 so it too gets a CNN).
 Targets (issue 5): ours >= 0.6 x env-only; ours >= 2 x sb3-contrib.
 
-The learner's share says what is reachable: env and learner take turns on
-the same cores, so ours <= 1 / (1/env-only + learner seconds per step).
+The split shows where a training step's time goes: waiting on the envs
+(stepping in their processes) or in the learner (forward passes, update);
+the two take turns on the same two cores.
 """
 
 from __future__ import annotations
@@ -65,8 +66,8 @@ def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> float:
     return rate
 
 
-def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, steps: int) -> tuple[float, float]:
-    """Training env steps/s over the PPO updates, and the learner's seconds per env step."""
+def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, steps: int):
+    """Training env steps/s over the PPO updates; seconds per env step waiting on the envs and in the learner."""
     cfg = {
         "task": "obsnav",
         "model": model,
@@ -101,7 +102,7 @@ def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, s
     done = int(rows[-1]["global_step"])
     env_s = sum(float(r["env_s"]) for r in rows)
     learner_s = sum(float(r["learner_s"]) for r in rows)
-    return done / (env_s + learner_s), learner_s / done
+    return done / (env_s + learner_s), env_s / done, learner_s / done
 
 
 class Sb3Obs(gym.ObservationWrapper):
@@ -182,11 +183,10 @@ def main() -> None:
     print(f"env-only, uniform over 10 actions  {env:7.1f} steps/s  (the untrained policies' workload)")
     print(f"env-only, no End (long episodes)   {env_no_end:7.1f} steps/s")
     print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
-    for name, (rate, learner_s) in ours.items():
-        best = 1.0 / (1.0 / env + learner_s)  # env and learner take turns on the same cores
+    for name, (rate, env_s, learner_s) in ours.items():
         print(
             f"{name:34s} {rate:7.1f} steps/s  {rate / env:.2f} x env-only  {rate / sb3:.2f} x sb3  "
-            f"| learner {learner_s * 1e3:.2f} ms/step, so at most {best / env:.2f} x env-only here"
+            f"| per step: envs {env_s * 1e3:.2f} ms, learner {learner_s * 1e3:.2f} ms"
         )
 
 
