@@ -147,29 +147,9 @@ def train(cfg: dict) -> Path:
     n = cfg["num_envs"]
     state = policy.initial_state(n)
     start = torch.ones(n)
-    metrics_file = open(out / "metrics.csv", "a", newline="") if rank == 0 else None
-    writer = csv.writer(metrics_file) if rank == 0 else None
-    if rank == 0 and metrics_file.tell() == 0:
-        writer.writerow(
-            [
-                "update",
-                "global_step",
-                "steps_per_s",
-                "env_s",
-                "learner_s",
-                "episodes",
-                "success",
-                "spl",
-                "fdt",
-                "reward",
-                "lr",
-                "policy_loss",
-                "value_loss",
-                "entropy",
-                "nie_loss",
-                "cpca_loss",
-            ]
-        )
+    metrics_file = writer = None
+    if rank == 0:
+        metrics_file, writer = open_metrics(out / "metrics.csv")
     tb = None
     if rank == 0:
         from torch.utils.tensorboard import SummaryWriter
@@ -277,6 +257,46 @@ def train(cfg: dict) -> Path:
     if distributed:
         dist.destroy_process_group()
     return out
+
+
+METRICS_COLUMNS = [
+    "update",
+    "global_step",
+    "steps_per_s",
+    "env_s",
+    "learner_s",
+    "episodes",
+    "success",
+    "spl",
+    "fdt",
+    "reward",
+    "lr",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "nie_loss",
+    "cpca_loss",
+]
+
+
+def open_metrics(path: Path):
+    """metrics.csv for appending (a resumed run goes on in the same file).
+
+    A file with other columns (from an older rl.train) is kept under another
+    name rather than appended to with misaligned rows.
+    """
+    if path.exists() and path.stat().st_size:
+        with open(path) as f:
+            header = f.readline().strip().split(",")
+        if header != METRICS_COLUMNS:
+            kept = path.with_name("metrics.old-columns.csv")
+            path.rename(kept)
+            print(f"{path} had other columns; kept it as {kept} and started a new one")
+    f = open(path, "a", newline="")
+    writer = csv.writer(f)
+    if f.tell() == 0:
+        writer.writerow(METRICS_COLUMNS)
+    return f, writer
 
 
 def check_ranks_agree(policy: ActorCritic) -> None:

@@ -407,3 +407,20 @@ def test_torchrun_decentralised_ppo_keeps_one_model(tmp_path, obsnav_episodes):
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [r["global_step"] for r in rows] == ["20", "40"]  # 2 ranks x 1 env x 10 steps per update, one writer
     assert (tmp_path / "run" / "policy.pt").exists()
+
+
+def test_metrics_with_other_columns_are_kept_aside_not_appended_to(tmp_path):
+    from rl.train import METRICS_COLUMNS, open_metrics
+
+    old = tmp_path / "metrics.csv"
+    old.write_text("update,global_step,steps_per_s\n1,120,99.0\n")
+    f, writer = open_metrics(old)
+    writer.writerow(range(len(METRICS_COLUMNS)))
+    f.close()
+    assert (tmp_path / "metrics.old-columns.csv").read_text() == "update,global_step,steps_per_s\n1,120,99.0\n"
+    rows = list(csv.DictReader(open(old)))
+    assert list(rows[0]) == METRICS_COLUMNS and len(rows) == 1
+    f, writer = open_metrics(old)  # same columns: appended to, header not repeated
+    writer.writerow(range(len(METRICS_COLUMNS)))
+    f.close()
+    assert len(list(csv.DictReader(open(old)))) == 2
