@@ -101,7 +101,7 @@ def run_episode(world: World, scene: str, episode: int, seed: int, config: Episo
         "room_type": spec.room_type,
         "split": spec.split,
         "seed": seed,
-        "intrinsics": np.array([world.intrinsics.fx, world.intrinsics.fy, world.intrinsics.cx, world.intrinsics.cy]),
+        "intrinsics": world.intrinsics.as_array(),
         "object_id": np.array([o.id for o in objects], dtype=np.int16),
         "object_category": np.array([CATEGORIES.index(o.category) for o in objects], dtype=np.int8),
         "object_variant": np.array([o.spec.variant for o in objects], dtype=np.int8),

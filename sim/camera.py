@@ -3,10 +3,18 @@
 Camera frame is OpenCV's (x right, y down, z forward), the convention Foxglove
 uses too. Depth is metric z along the optical axis (not the ray length), so a
 pixel (u, v) with depth z back-projects to ((u - cx) z / fx, (v - cy) z / fy, z).
+
+The intrinsics a :class:`Renderer` reports are measured, not assumed: pybullet's
+renderers do not sample pixel centres the way the textbook pinhole does
+(TinyRenderer draws with a principal point of (W/2, H/2 - 1), half a pixel
+right and down from (W - 1)/2, (H - 1)/2), so :func:`calibrate` renders a floor
+and two oblique walls of known planes once per setting and fits fx, fy, cx, cy
+to their depth.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import pkgutil
 from dataclasses import dataclass
@@ -28,10 +36,16 @@ class Intrinsics:
 
     @classmethod
     def from_fov(cls, width: int, height: int, vertical_fov_deg: float) -> Intrinsics:
+        """An ideal pinhole camera sampling pixel centres (principal point (W - 1) / 2).
+
+        Not what pybullet draws with: use :func:`calibrate` (or ``Renderer.intrinsics``) for rendered images.
+        """
         f = (height / 2.0) / math.tan(math.radians(vertical_fov_deg) / 2.0)
-        # OpenGL samples pixel centres, so integer pixel index u sits at (u + 0.5)
-        # in continuous coordinates: the principal point is (W - 1) / 2.
         return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0)
+
+    def as_array(self) -> np.ndarray:
+        """(fx, fy, cx, cy), the order datasets store them in."""
+        return np.array([self.fx, self.fy, self.cx, self.cy])
 
     @property
     def matrix(self) -> np.ndarray:
@@ -73,28 +87,24 @@ def project(points: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     )
 
 
+LIGHT_DIRECTION = (0.4, -0.3, 1.0)
+
+
 class Renderer:
     """Renders RGB, metric depth and raw pybullet segmentation for a camera pose."""
 
     def __init__(self, client: int, config: CameraConfig):
         self.client = client
         self.config = config
-        res = config.resolution
-        self.intrinsics = Intrinsics.from_fov(res, res, config.fov_deg)
         self._projection = pb.computeProjectionMatrixFOV(config.fov_deg, 1.0, config.near_m, config.far_m)
         self._renderer = pb.ER_TINY_RENDERER
         if config.renderer == "egl":
             self._renderer = pb.ER_BULLET_HARDWARE_OPENGL
-            self._load_egl()
+            _load_egl(client)
 
-    def _load_egl(self) -> None:
-        egl = pkgutil.get_loader("eglRenderer")
-        plugin = pb.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=self.client) if egl else -1
-        if plugin < 0:
-            raise RuntimeError(
-                "camera.renderer=egl: pybullet's EGL plugin failed to load (no GPU or no EGL driver here); "
-                "use camera.renderer=tiny for the CPU renderer"
-            )
+    @property
+    def intrinsics(self) -> Intrinsics:
+        return calibrate(self.config)
 
     def render(self, world_from_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (rgb uint8 HxWx3, depth float32 HxW metres, seg int32 HxW body ids, -1 = none)."""
@@ -108,7 +118,7 @@ class Renderer:
             view,
             self._projection,
             shadow=int(self.config.shadows),
-            lightDirection=[0.4, -0.3, 1.0],
+            lightDirection=list(LIGHT_DIRECTION),
             renderer=self._renderer,
             physicsClientId=self.client,
         )
@@ -118,3 +128,65 @@ class Renderer:
         depth = (far * near / (far - (far - near) * zbuf)).astype(np.float32)
         seg = np.asarray(seg, dtype=np.int32).reshape(res, res)
         return np.ascontiguousarray(rgba[..., :3]), depth, seg
+
+
+def _load_egl(client: int) -> None:
+    egl = pkgutil.get_loader("eglRenderer")
+    plugin = pb.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=client) if egl else -1
+    if plugin < 0:
+        raise RuntimeError(
+            "camera.renderer=egl: pybullet's EGL plugin failed to load (no GPU or no EGL driver here); "
+            "use camera.renderer=tiny for the CPU renderer"
+        )
+
+
+# Calibration: a camera at (0, 0, 1.5) sees the floor z = 0 and the walls x = 3 and
+# y = 2.5 from two poses (yaw, horizon), obliquely, so that every parameter shows.
+_CALIBRATION_VIEWS = ((0.6, math.radians(30.0)), (0.9, math.radians(-10.0)))
+_CALIBRATION_PLANES = (((0.0, 0.0, 1.0), 0.0), ((1.0, 0.0, 0.0), 3.0), ((0.0, 1.0, 0.0), 2.5))  # n . p = d
+_SNAP_PX = 1.0 / 64.0  # fitted values are rounded to this: exact binary fractions, the same on every machine
+
+
+def calibrate(config: CameraConfig) -> Intrinsics:
+    """The intrinsics ``config``'s renderer really draws with, fitted to rendered planes (cached per setting)."""
+    return _calibrate(
+        config.resolution, float(config.fov_deg), float(config.near_m), float(config.far_m), config.renderer
+    )
+
+
+@functools.cache
+def _calibrate(resolution: int, fov_deg: float, near_m: float, far_m: float, renderer: str) -> Intrinsics:
+    client = pb.connect(pb.DIRECT)  # a scratch client: the world's own is never touched
+    try:
+        config = CameraConfig(resolution, fov_deg, 1.5, near_m, far_m, renderer)
+        camera = Renderer(client, config)
+        planes = {}
+        for normal, offset in _CALIBRATION_PLANES:
+            half = np.where(np.array(normal) > 0, 0.5, 20.0)  # a slab 1 m thick behind the plane
+            shape = pb.createVisualShape(pb.GEOM_BOX, halfExtents=list(half), physicsClientId=client)
+            centre = np.array(normal) * (offset + (0.5 if offset > 0 else -0.5))
+            planes[pb.createMultiBody(0, -1, shape, list(centre), physicsClientId=client)] = (np.array(normal), offset)
+        rows, rhs = [], []
+        for yaw, horizon in _CALIBRATION_VIEWS:
+            pose = camera_pose(0.0, 0.0, yaw, horizon, 1.5)
+            _, depth, seg = camera.render(pose)
+            rot, eye = pose[:3, :3], pose[:3, 3]
+            for body, (normal_w, offset) in planes.items():
+                v, u = np.nonzero(_interior(seg == body))
+                z = depth[v, u].astype(np.float64)
+                n, d = rot.T @ normal_w, offset - normal_w @ eye  # the plane n . p = d in the camera frame
+                # n0 (u - cx) z / fx + n1 (v - cy) z / fy + n2 z = d is linear in (1/fx, cx/fx, 1/fy, cy/fy)
+                rows.append(np.stack([n[0] * u * z, -n[0] * z, n[1] * v * z, -n[1] * z], 1))
+                rhs.append(d - n[2] * z)
+    finally:
+        pb.disconnect(client)
+    a, b, c, e = np.linalg.lstsq(np.concatenate(rows), np.concatenate(rhs), rcond=None)[0]
+    fitted = (1.0 / a, 1.0 / c, b / a, e / c)  # fx, fy, cx, cy
+    return Intrinsics(resolution, resolution, *(round(x / _SNAP_PX) * _SNAP_PX for x in fitted))
+
+
+def _interior(mask: np.ndarray) -> np.ndarray:
+    """Pixels of a mask whose four neighbours are in it too (no samples across an edge)."""
+    out = np.zeros_like(mask)
+    out[1:-1, 1:-1] = mask[1:-1, 1:-1] & mask[:-2, 1:-1] & mask[2:, 1:-1] & mask[1:-1, :-2] & mask[1:-1, 2:]
+    return out
