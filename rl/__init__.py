@@ -1,1 +1,18 @@
-"""ObsNav and ObjPlace tasks, the gymnasium env, PPO, evaluation and reports (planned, issue 5)."""
+"""ObsNav and ObjPlace tasks, the gymnasium env, PPO, evaluation and reports.
+
+Importing ``rl`` (or anything under it) registers the envs with gymnasium, so
+``gymnasium.make("pushnav/ObsNav-v0", episodes=..., resolution=64)`` works
+(or ``gymnasium.make("rl:pushnav/ObsNav-v0", ...)``, which imports ``rl``
+first). The env module itself is imported only when an env is made; see
+:mod:`rl.env` for the keyword arguments.
+"""
+
+import gymnasium as gym
+
+ENV_IDS = {"obsnav": "pushnav/ObsNav-v0", "objplace": "pushnav/ObjPlace-v0"}
+
+for _task, _id in ENV_IDS.items():
+    # no TimeLimit wrapper: the env truncates at its own max_steps (500 by default)
+    gym.register(
+        _id, entry_point="rl.env:InteractiveNavEnv", kwargs={"task": _task, "episodes": f"episodes/{_task}/train.jsonl"}
+    )

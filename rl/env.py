@@ -13,11 +13,43 @@ one closes it, +10 on success. ObjPlace: decrease of the geodesic distance
 object -> target, -0.002 per step, +10 on success. An episode ends with End
 (success if the agent, or the object, is within 0.2 m of the target) or after
 ``max_steps``. At the end ``info["metrics"]`` holds success, FDT, SPL.
+
+Every step's ``info`` also says what the action did (the world's
+``StepResult``), on every step, so that vector envs stack them (bool and int
+arrays, object arrays of str and tuple):
+
+- ``action_success`` (bool): the action happened (a move not blocked, a look
+  within the pitch limits, a push that had an object to push and was not
+  rolled back). Not the episode's success: that is ``info["metrics"]["success"]``.
+- ``action_message`` (str): why the action failed, ``""`` when it succeeded.
+- ``pushed_object`` (int): the id (1-based, ``world.objects[id - 1]``) of the
+  object a push acted on, -1 for other actions and for pushes with nothing in
+  reach; ``pushed_category`` (str): its category, ``""`` when none.
+- ``anomalies`` (tuple of str): physics anomalies of a push (it was rolled
+  back), empty when none.
+- ``path_opened`` / ``path_closed`` (ObsNav, only on the push that did it).
+
+Registered with gymnasium when ``rl`` is imported: ``pushnav/ObsNav-v0`` and
+``pushnav/ObjPlace-v0`` (``gymnasium.make(id, **kwargs)``). Keyword arguments:
+
+- ``episodes``: a list of ``EpisodeSpec`` or the path of a ``<split>.jsonl``
+  from ``python -m rl.episodes`` (default ``episodes/<task>/train.jsonl``).
+- ``resolution``: image size in pixels (overrides ``world``'s camera; the
+  world's default is the paper's 224).
+- ``world``: a ``WorldConfig`` or a dict of overrides (as ``conf/world``).
+- ``max_steps`` (500): the episode is truncated after this many steps (the
+  registration adds no ``TimeLimit``).
+- ``segmentation``, ``keypoints``: add those observations (and the NIE's
+  ground truth ``nie_target`` / ``nie_pushed_slot`` in ``info``).
+- ``shuffle`` (True): episodes in a seeded random order; False: file order.
+- ``render_mode``: None or ``"rgb_array"`` (the agent's RGB view).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -39,22 +71,31 @@ class InteractiveNavEnv(gym.Env):
     def __init__(
         self,
         task: str,
-        episodes: list[EpisodeSpec],
+        episodes: list[EpisodeSpec] | str | Path,
         world: WorldConfig | dict | None = None,
         max_steps: int = 500,
         segmentation: bool = False,
         keypoints: bool = False,
         shuffle: bool = True,
         render_mode: str | None = None,
+        resolution: int | None = None,
     ):
         if task not in ("obsnav", "objplace"):
             raise ValueError(f"task={task!r}; valid tasks: obsnav, objplace")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode={render_mode!r}; valid: None, {', '.join(self.metadata['render_modes'])}")
+        if isinstance(episodes, (str, Path)):
+            from rl.episodes import load_episodes  # only here: it pulls in the generators
+
+            episodes = load_episodes(episodes, task)
         if not episodes:
             raise ValueError("no episodes given; generate them with `python -m rl.episodes`")
         wrong = {e.task for e in episodes} - {task}
         if wrong:
             raise ValueError(f"episodes of task {sorted(wrong)} given to a {task} env")
         config = world if isinstance(world, WorldConfig) else world_config_from(world or {})
+        if resolution is not None:  # a copy: the caller's config stays as it was
+            config = replace(config, camera=replace(config.camera, resolution=int(resolution)))
         self.world = World(config)
         self.task, self.episodes, self.max_steps = task, list(episodes), max_steps
         self.shuffle, self.render_mode = shuffle, render_mode
@@ -110,7 +151,8 @@ class InteractiveNavEnv(gym.Env):
         action = Action(int(action))
         kp_before = self._kp
         result = self.world.step(action)
-        reward, terminated, info = self.tracker.step(action, result)
+        reward, terminated, tracked = self.tracker.step(action, result)
+        info = self._outcome(result) | tracked
         truncated = not terminated and self.tracker.steps >= self.max_steps
         if terminated or truncated:
             info["metrics"] = self.tracker.metrics()
@@ -126,6 +168,17 @@ class InteractiveNavEnv(gym.Env):
         self.world.close()
 
     # ----------------------------------------------------------- helpers ----
+    def _outcome(self, result) -> dict:
+        """What the action did, as plain Python values (vector envs stack them)."""
+        pushed = -1 if result.pushed_object is None else int(result.pushed_object)
+        return {
+            "action_success": bool(result.success),
+            "action_message": str(result.message),
+            "pushed_object": pushed,
+            "pushed_category": self.world.objects[pushed - 1].category if pushed > 0 else "",
+            "anomalies": tuple(result.anomalies),
+        }
+
     def _observation(self, visible: np.ndarray | None = None) -> dict:
         """The observation of the current view; ``visible`` is the step result's, when there is one."""
         w = self.world
