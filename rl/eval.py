@@ -2,7 +2,7 @@
 
 Runs the policy on the split's episodes (test by default, never val in its
 place), one at a time, and writes ``DIR/eval_<split>.json`` (overall and per
-scene) and ``DIR/videos/<episode>.mp4`` for the first few: the agent's view
+scene) and ``DIR/videos/<episode>.mp4`` (H.264) for the first few: the agent's view
 beside a top-down map with its trajectory, the target and the objects.
 """
 
@@ -13,6 +13,7 @@ import math
 import sys
 from pathlib import Path
 
+import av
 import cv2
 import hydra
 import numpy as np
@@ -20,6 +21,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.distributions import Categorical
 
+from data.atomic import atomic_path
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
 from rl.env import InteractiveNavEnv
@@ -83,12 +85,18 @@ def _frame(env: InteractiveNavEnv, obs: dict, trail: list, size: int = 320) -> n
 
 
 def _write_video(path: Path, frames: list[np.ndarray], fps: int = 4) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """RGB frames as an H.264 mp4 that browsers play (yuv420p, moov atom first)."""
     h, w = frames[0].shape[:2]
-    video = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    for f in frames:
-        video.write(f[..., ::-1])
-    video.release()
+    pad = ((0, h % 2), (0, w % 2), (0, 0))  # yuv420p needs even sides: repeat the last row / column
+    with atomic_path(path) as tmp:  # a killed eval never leaves a broken video under the final name
+        with av.open(str(tmp), "w", format="mp4", options={"movflags": "+faststart"}) as container:
+            stream = container.add_stream("libx264", rate=fps)
+            stream.width, stream.height, stream.pix_fmt = w + w % 2, h + h % 2, "yuv420p"
+            stream.options = {"crf": "18"}  # sharp enough for the pixel-level view
+            for f in frames:
+                frame = av.VideoFrame.from_ndarray(np.pad(f, pad, mode="edge"), format="rgb24")
+                container.mux(stream.encode(frame))
+            container.mux(stream.encode())  # flush the encoder
 
 
 @torch.no_grad()
