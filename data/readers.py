@@ -10,11 +10,12 @@ import json
 from collections.abc import Iterator
 from pathlib import Path
 
-from data.errors import ShardError
+from data.errors import DatasetError, ShardError
 from data.mcap_io import iter_mcap_records
 from data.parquet_io import ParquetShard
 
 FORMAT_OF_SUFFIX = {".parquet": "parquet", ".mcap": "mcap"}
+MANIFEST = "manifest.json"
 
 
 def iter_shard(path: str | Path) -> Iterator[dict]:
@@ -30,23 +31,34 @@ def iter_shard(path: str | Path) -> Iterator[dict]:
 
 
 def load_manifest(root: str | Path) -> dict:
+    """A finished dataset's manifest.json; every way it can be wrong is a one-line error naming the path."""
     root = Path(root)
+    path = root / MANIFEST
+    if root.exists() and not root.is_dir():
+        raise DatasetError(root, "not a directory", "pass a dataset directory, one made by `python -m collect`")
     try:
-        return json.loads((root / "manifest.json").read_text())
+        manifest = json.loads(path.read_text())
     except FileNotFoundError:
         raise FileNotFoundError(
-            f"{root} has no manifest.json: it is not a finished dataset; rerun the collect command that made it"
+            f"{root} has no {MANIFEST}: it is not a finished dataset; rerun the collect command that made it"
         ) from None
+    except ValueError as err:  # JSON syntax, or bytes that are not UTF-8
+        raise DatasetError(path, f"truncated or corrupt ({err})") from None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("shards"), list):
+        raise DatasetError(path, "corrupt (no list of shards)")
+    return manifest
 
 
 def shard_files(root: str | Path, fmt: str) -> list[Path]:
-    """The shard files of one format that a dataset's manifest lists, in order."""
+    """The shard files of one format that a dataset's manifest lists, in order;
+    a one-line error when the dataset is not a finished one or has none."""
     root = Path(root)
     manifest = load_manifest(root)
     files = [root / s["files"][fmt]["path"] for s in manifest["shards"] if fmt in s["files"]]
     if not files:
         have = sorted({f for s in manifest["shards"] for f in s["files"]})
-        raise FileNotFoundError(f"{root} has no {fmt} shards (it has: {', '.join(have) or 'none'})")
+        hint = "; add them with `python -m data.convert DIR`" if fmt == "parquet" and "mcap" in have else ""
+        raise FileNotFoundError(f"{root} has no {fmt} shards (it has: {', '.join(have) or 'none'}){hint}")
     return files
 
 
