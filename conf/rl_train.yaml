@@ -13,6 +13,7 @@ device: cpu
 torch_threads: null      # e.g. 1 when several runs share the cores
 out: null                # default runs/rl/<task>-<model>[-nie-<pretrained|scratch>]
 checkpoint_every: 20     # PPO updates between checkpoints (and at the end)
+checkpoint_every_s: 60   # and at least this often in seconds (and after the first update)
 resume: true             # continue from out/checkpoint.pt if it is there
 progress: true
 ppo:                     # the paper's hyperparameters (its 80 envs and 10M steps are overrides away)

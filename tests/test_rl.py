@@ -420,7 +420,7 @@ def test_metrics_with_other_columns_are_kept_aside_not_appended_to(tmp_path):
     assert (tmp_path / "metrics.old-columns.csv").read_text() == "update,global_step,steps_per_s\n1,120,99.0\n"
     rows = list(csv.DictReader(open(old)))
     assert list(rows[0]) == METRICS_COLUMNS and len(rows) == 1
-    f, writer = open_metrics(old)  # same columns: appended to, header not repeated
+    f, writer = open_metrics(old, resumed_at=0)  # resuming with the same columns: appended to, no second header
     writer.writerow(range(len(METRICS_COLUMNS)))
     f.close()
     assert len(list(csv.DictReader(open(old)))) == 2
