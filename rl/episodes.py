@@ -20,7 +20,7 @@ import multiprocessing as mp
 import signal
 import sys
 from collections import deque
-from dataclasses import asdict, replace
+from dataclasses import MISSING, asdict, fields, replace
 from pathlib import Path
 
 import hydra
@@ -165,15 +165,56 @@ def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec
             f"{path}: no episode dataset; make one with `python -m rl.episodes task={task or 'obsnav'} "
             f"split={path.stem} count=N`"
         )
-    meta = json.loads(meta_path.read_text())
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{meta_path}: not JSON ({err})") from None
     if meta.get("version") != EPISODES_VERSION:
         raise ValueError(
             f"{path}: episode version {meta.get('version')}, this code reads {EPISODES_VERSION}; regenerate"
         )
-    episodes = [EpisodeSpec.from_json(json.loads(line)) for line in path.read_text().splitlines() if line]
-    if task and any(e.task != task for e in episodes):
-        raise ValueError(f"{path} holds episodes of another task than {task}")
+    episodes = []
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if line.strip():
+            episodes.append(parse_episode(line, f"{path}:{number}"))
+            if task and episodes[-1].task != task:
+                raise ValueError(f"{path}:{number}: an episode of task {episodes[-1].task}, not {task}")
     return episodes
+
+
+FIELDS = [f.name for f in fields(EpisodeSpec)]
+REQUIRED = [f.name for f in fields(EpisodeSpec) if f.default is MISSING]
+LENGTHS = {"agent": 3, "target": 2}  # x, y, yaw / x, y
+
+
+def parse_episode(line: str, where: str) -> EpisodeSpec:
+    """One line of an episodes file; what is wrong with a broken one is said with ``where`` (file:line)."""
+    try:
+        d = json.loads(line)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{where}: not JSON ({err.msg} at column {err.colno})") from None
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: an episode is a JSON object, not {type(d).__name__}")
+    if missing := [k for k in REQUIRED if k not in d]:
+        raise ValueError(f"{where}: missing {', '.join(missing)} (an episode has {', '.join(FIELDS)})")
+    if unknown := [k for k in d if k not in FIELDS]:
+        raise ValueError(f"{where}: unknown {', '.join(unknown)} (an episode has {', '.join(FIELDS)})")
+    if d["task"] not in TASKS:
+        raise ValueError(f"{where}: task {d['task']!r}; valid: {', '.join(TASKS)}")
+    for key, n in LENGTHS.items():
+        if not (isinstance(d[key], list) and len(d[key]) == n and all(_number(v) for v in d[key])):
+            raise ValueError(f"{where}: {key} must be {n} numbers, not {d[key]!r}")
+    objects = d["objects"]
+    if not isinstance(objects, list):
+        raise ValueError(f"{where}: objects must be a list of [category, variant, x, y, yaw], not {objects!r}")
+    for k, o in enumerate(objects):
+        if not (isinstance(o, list) and len(o) == 5 and isinstance(o[0], str) and all(map(_number, o[1:]))):
+            raise ValueError(f"{where}: objects[{k}] must be [category, variant, x, y, yaw], not {o!r}")
+    return EpisodeSpec.from_json(d)
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="episodes", version_base="1.3")

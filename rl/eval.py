@@ -27,6 +27,7 @@ from nie_models.policy import ActorCritic, PolicyConfig
 from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
 from rl.ppo import to_tensors
+from rl.tasks import TASKS
 from rl.train import make_policy, model_name
 from sim.config import CONF_DIR
 from sim.show import top_down
@@ -149,16 +150,38 @@ def summarise(results: list[dict]) -> dict:
     }
 
 
+def trained_runs(folder: Path) -> list[str]:
+    """The folders in ``folder`` that hold a policy to evaluate."""
+    if not folder.is_dir():
+        return []
+    return sorted(str(d) for d in folder.iterdir() if (d / "policy.pt").exists() or (d / "checkpoint.pt").exists())
+
+
+def check_config(cfg: dict) -> None:
+    """Refuse, in one line naming the valid choices, a run or task that cannot be evaluated."""
+    if cfg["task"] not in TASKS:
+        raise ValueError(f"task={cfg['task']!r}; valid: {', '.join(TASKS)}")
+    run = cfg["run"]
+    if not run:
+        raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+    if run != "random" and not any((Path(run) / f).exists() for f in ("policy.pt", "checkpoint.pt")):
+        runs = trained_runs(Path(run).parent)
+        valid = ", ".join(runs[:8] + ["..."] * (len(runs) > 8) + ["random"])
+        raise FileNotFoundError(f"run={run}: no policy.pt or checkpoint.pt there; valid runs: {valid}")
+
+
 @hydra.main(config_path=str(CONF_DIR), config_name="rl_eval", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    cfg = OmegaConf.to_container(cfg, resolve=True)
+    cli(OmegaConf.to_container(cfg, resolve=True))
+
+
+def cli(cfg: dict) -> None:
+    """Evaluate and print the results; a setting that cannot work exits with code 2 and one line on stderr."""
     try:
-        if not cfg["run"]:
-            raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+        check_config(cfg)
         if cfg["run"] == "random":
             task = cfg["task"]
             run = Path(cfg["out"] or f"runs/rl/{task}-random")
-            run.mkdir(parents=True, exist_ok=True)
             policy = RandomPolicy(cfg["seed"])
             train_cfg = {"task": task, "model": "rgbd", "resolution": cfg["resolution"]}
         else:
@@ -170,6 +193,7 @@ def main(cfg: DictConfig) -> None:
         model = model_name(train_cfg)
         world = {"camera": {"resolution": train_cfg["resolution"]}}
         env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **zoo.needs(model))
+        run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
         result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -158,9 +158,9 @@ def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
         # Refused rather than reported finished: that policy trained longer than asked, with a
         # learning rate decaying over its own total_steps, so it is not the run this command describes.
         raise ValueError(
-            f"out={out} already holds {ckpt['update']} updates ({ckpt['global_step']} steps), more than "
-            f"total_steps={cfg['total_steps']} gives ({num_updates} updates): ask for "
-            f"total_steps>={ckpt['global_step']} to go on, or use another out="
+            f"out={out} already holds {ckpt['update']} updates ({ckpt['global_step']} steps), beyond "
+            f"total_steps={cfg['total_steps']}: ask for total_steps>={ckpt['global_step']} to go on, "
+            "or use another out="
         )
     return ckpt
 
