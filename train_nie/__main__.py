@@ -1,7 +1,8 @@
 """``python -m train_nie data=DIR [overrides]``: pretrain the NIE on collected shards.
 
 Writes to ``out`` (default ``runs/train_nie/<dataset>``): Lightning checkpoints
-(best by validation loss, and last), CSV and TensorBoard logs, ``loss_curves.png``,
+(best by validation loss, and last; rerunning resumes from last, see
+train_nie.resume), CSV and TensorBoard logs, ``loss_curves.png``,
 ``keypoints.png`` (true against predicted keypoints on test transitions),
 ``test_metrics.json``, and ``nie.pt``, the engine for the RL stage, which is
 also copied to ``export`` (default ``checkpoints/nie/pretrained.pt``, where
@@ -19,22 +20,29 @@ import hydra
 import lightning as L
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
-from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
 import collect.config  # noqa: F401  (registers the ${basename:...} resolver used in conf/train_nie.yaml)
+from data.atomic import remove_stale_temporaries
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
 from sim.config import CONF_DIR
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
+from train_nie.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint
 
 
 def train(cfg: dict) -> dict:
     data = Path(cfg["data"])
     manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
     out = Path(cfg["out"])
+    last = out / "checkpoints" / "last.ckpt"
+    resume = last.exists() and cfg.get("resume", True)
+    # metrics.csv rows logged before that checkpoint (0 for one saved before they were counted)
+    keep_rows = read_resume_checkpoint(last).get(ROWS_KEY, 0) if resume else 0
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out / "checkpoints")  # of a save that was killed
     L.seed_everything(cfg["seed"], workers=True)
     dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
     dm.setup()
@@ -45,24 +53,24 @@ def train(cfg: dict) -> dict:
             )
     model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
     best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min", save_last=True)
-    csv_logger = CSVLogger(out, name="logs", version="")
+    metrics_log = MetricsCSV(out, keep_rows)
     trainer = L.Trainer(
         max_epochs=cfg["max_epochs"],
         default_root_dir=out,
-        logger=[csv_logger, TensorBoardLogger(out, name="tensorboard", version="")],
-        callbacks=[best],
+        logger=[metrics_log, TensorBoardLogger(out, name="tensorboard", version="")],
+        callbacks=[best, LogRowsInCheckpoint(metrics_log)],
+        plugins=[AtomicCheckpointIO()],
         deterministic="warn",
         **cfg["trainer"],
     )
-    resume = out / "checkpoints" / "last.ckpt"
-    trainer.fit(model, dm, ckpt_path=resume if resume.exists() and cfg.get("resume", True) else None)
+    trainer.fit(model, dm, ckpt_path=last if resume else None)
     model = NIEPretraining.load_from_checkpoint(best.best_model_path)
     metrics = {}
     if len(dm.datasets["test"]):
         metrics = {k: float(v) for k, v in trainer.test(model, dm, verbose=False)[0].items()}
     (out / "test_metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
     if trainer.is_global_zero:
-        loss_curves(Path(csv_logger.log_dir) / "metrics.csv", out / "loss_curves.png")
+        loss_curves(metrics_log.path, out / "loss_curves.png")
         split = "test" if len(dm.datasets["test"]) else "val"
         samples = sample_predictions(model, dm.datasets[split], cfg["plots"]["samples"], cfg["seed"])
         if samples:

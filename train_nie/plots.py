@@ -18,8 +18,9 @@ from sim.camera import Intrinsics, project  # noqa: E402
 from sim.catalog import CATEGORIES  # noqa: E402
 
 
-def loss_curves(metrics_csv: Path, out: Path) -> None:
-    """Train loss per step, validation loss per epoch, and the reference predictors."""
+def loss_curves(metrics_csv: Path, out: Path) -> dict[str, tuple]:
+    """Train loss per step, validation loss per epoch, and the reference predictors.
+    Returns the steps drawn, by column."""
     rows = list(csv.DictReader(open(metrics_csv)))
 
     def series(col):
@@ -27,8 +28,10 @@ def loss_curves(metrics_csv: Path, out: Path) -> None:
         return zip(*pts) if pts else ((), ())
 
     fig, ax = plt.subplots(figsize=(7, 4))
+    drawn = {}
     steps, values = series("train/loss")
     ax.plot(steps, values, lw=0.8, alpha=0.6, label="train NIE")
+    drawn["train/loss"] = steps
     for col, style, label in (
         ("val/loss", "o-", "val NIE"),
         ("val/static", "--", "val static"),
@@ -37,6 +40,7 @@ def loss_curves(metrics_csv: Path, out: Path) -> None:
         steps, values = series(col)
         if steps:
             ax.plot(steps, values, style, label=label)
+            drawn[col] = steps
     ax.set_xlabel("step")
     ax.set_ylabel("keypoint L1 per coordinate (m)")
     ax.set_yscale("log")
@@ -46,6 +50,7 @@ def loss_curves(metrics_csv: Path, out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
+    return drawn
 
 
 def _draw(img: np.ndarray, pts: np.ndarray, K: Intrinsics, colour, scale: float, marker: int) -> None:
