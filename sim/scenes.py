@@ -157,9 +157,11 @@ def resolve_scenes(selection: str | list[str], split: str | None = None) -> list
     with ``split`` only that split's scenes are kept. Order is preserved and
     duplicates dropped.
     """
+    if split is not None and split not in SPLITS:
+        raise ValueError(f"split={split!r}; valid: {', '.join(SPLITS)}, or null for every split")
     items = selection.split(",") if isinstance(selection, str) else list(selection)
     names: list[str] = []
-    for item in (s.strip() for s in items):
+    for item in (str(s).strip() for s in items):
         if not item:
             continue
         if item == "all":
@@ -170,8 +172,17 @@ def resolve_scenes(selection: str | list[str], split: str | None = None) -> list
             parse_scene_name(item)
             if split is None or split_of(item) == split:
                 names.append(item)
+    if not names and split is not None:
+        lo, hi = SPLITS[split][0], SPLITS[split][-1]
+        raise ValueError(
+            f"scenes={selection!r} has no {split} scene ({split} scenes are <room type>_{lo:02d} to _{hi:02d}); "
+            f"e.g. scenes=kitchens split={split}, or split=null"
+        )
     if not names:
-        raise ValueError(f"scene selection {selection!r} (split={split}) names no scene; try 'kitchens' or 'all'")
+        raise ValueError(
+            f"scenes={selection!r} names no scene; give scene names or groups: {', '.join([*GROUPS, 'all'])}, "
+            "or e.g. kitchen_01"
+        )
     return list(dict.fromkeys(names))
 
 
