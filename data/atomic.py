@@ -2,13 +2,19 @@
 
 Everything the pipeline writes goes to a hidden temporary name in the same
 folder and is renamed into place after it is closed and flushed to disk, so a
-crash or a kill never leaves a partial file under a final name. Temporary
-names carry the writer's pid, so a rerun can tell stale ones from live ones.
+crash or a kill never leaves a partial file under a final name.
+
+The writer holds an flock on its temporary while it writes. The kernel drops
+that lock when the process ends, killed or not and before it is reaped (a
+zombie holds no lock), so a rerun tells stale temporaries from live ones even
+with other writers in the same folder. Temporary names also carry the
+writer's pid, for people and for the instant between creating and locking.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -23,17 +29,19 @@ def temp_name(final: Path) -> Path:
 
 @contextlib.contextmanager
 def atomic_path(final: str | Path):
-    """Yield a temporary path; on success fsync it and rename it to ``final``."""
+    """Yield a locked temporary path; on success fsync it and rename it to ``final``."""
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_name(final)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # the writer may reopen the path: same file, lock kept
         yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
+        os.fsync(fd)  # flushes the file, whichever descriptor wrote it
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
+        os.close(fd)
 
 
 def write_text_atomic(final: str | Path, text: str) -> None:
@@ -47,18 +55,40 @@ def write_json_atomic(final: str | Path, obj) -> None:
 
 def remove_stale_temporaries(folder: str | Path) -> list[Path]:
     """Delete temporaries left by writers that are no longer running."""
-    removed = []
-    for tmp in Path(folder).rglob(f".*{TMP_SUFFIX}"):
-        pid = tmp.name.rsplit(".", 2)[-2]
-        if pid.isdigit() and not _alive(int(pid)):
-            tmp.unlink(missing_ok=True)
-            removed.append(tmp)
-    return removed
+    return [tmp for tmp in Path(folder).rglob(f".*{TMP_SUFFIX}") if _remove_if_stale(tmp)]
 
 
-def _alive(pid: int) -> bool:
+def _remove_if_stale(tmp: Path) -> bool:
+    pid = tmp.name.rsplit(".", 2)[-2]
+    if not pid.isdigit():
+        return False  # not one of ours
+    try:
+        fd = os.open(tmp, os.O_RDONLY)
+    except FileNotFoundError:
+        return False  # renamed into place meanwhile
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False  # its writer is alive
+        if _running(int(pid)):
+            return False  # just created, not locked yet
+        tmp.unlink(missing_ok=True)
+        return True
+    finally:
+        os.close(fd)
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` is a running process; a zombie (dead, not yet reaped) is not."""
     if pid == os.getpid():
-        return False  # our own leftovers from an earlier call are stale too
+        return False  # our own unlocked leftovers from an earlier call are stale too
+    if os.path.exists("/proc/self/stat"):
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return False
+        return stat.rpartition(")")[2].split()[0] not in ("Z", "X")
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -66,6 +96,41 @@ def _alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+@contextlib.contextmanager
+def try_lock(path: str | Path, wait: bool = False):
+    """Hold an flock on the lock file ``path``; yields False if another process holds it.
+
+    Without ``wait`` it never blocks. The file is removed on release, so no lock
+    file outlives its holder (unless killed: then the next holder removes it);
+    a waiter that finds it removed takes the new one.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            os.close(fd)
+            yield False
+            return
+        if _same_file(fd, path):
+            break
+        os.close(fd)  # its holder removed it after we opened it
+    try:
+        yield True
+    finally:
+        path.unlink(missing_ok=True)
+        os.close(fd)
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    try:
+        return os.stat(path).st_ino == os.fstat(fd).st_ino
+    except FileNotFoundError:
+        return False
 
 
 def sha256_of(path: str | Path, chunk: int = 1 << 20) -> str:
