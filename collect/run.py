@@ -2,14 +2,19 @@
 
 Finished shards (sidecar present, files matching its sizes and sha256) are
 skipped, so rerunning the same command after a kill does only the missing
-work. When every shard of the plan is finished, the manifest, ``stats.json``
-and the dataset card are (re)written from the sidecars.
+work. Collectors started on the same directory share the work: each shard is
+collected under its lock, a shard locked by another collector is left to it
+(and waited for), and whichever finishes last writes the manifest,
+``stats.json`` and the dataset card from the sidecars.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import multiprocessing as mp
+import os
 import platform
 import subprocess
 import sys
@@ -20,9 +25,10 @@ from tqdm import tqdm
 
 from collect import stats as stats_lib
 from collect.card import write_card
+from collect.config import validate
 from collect.plan import data_config, fingerprint, make_plan, select_shards
-from collect.shard import collect_shard, formats_of, shard_is_complete, sidecar_path
-from data.atomic import remove_stale_temporaries, write_json_atomic
+from collect.shard import collect_shard, lock_path, shard_is_complete, shard_paths, sidecar_path
+from data.atomic import remove_stale_temporaries, try_lock, write_json_atomic
 from data.schema import SCHEMA_VERSION
 
 PLAN_FILE = "plan.json"
@@ -31,6 +37,10 @@ MANIFEST_FILE = "manifest.json"
 
 class ConfigMismatch(ValueError):
     pass
+
+
+class OutputError(ValueError):
+    """Writing the dataset failed (a full disk, no permission); nothing partial is left."""
 
 
 def code_version() -> str:
@@ -86,22 +96,53 @@ def _tick() -> None:
 
 
 def _work(args):
-    job, config, out, fp = args
-    return collect_shard(job, config, Path(out), fp, on_step=_tick)
+    job, config, out, fp, wait = args
+    return _claim(job, config, Path(out), fp, wait, on_step=_tick)
+
+
+def _claim(job, config: dict, out: Path, fp: str, wait: bool, on_step) -> tuple[int, str, int]:
+    """Collect a shard under its lock; returns (index, "collected" | "done" | "busy", rows).
+
+    "busy": another collector holds it (only when not ``wait``); "done": another
+    collector finished it since this one looked.
+    """
+    with try_lock(lock_path(out, job), wait) as held:
+        if not held:
+            return job.index, "busy", 0
+        if shard_is_complete(out, job, config["format"], fp):
+            return job.index, "done", 0
+        return job.index, "collected", collect_shard(job, config, out, fp, on_step=on_step)["rows"]
 
 
 def collect(config: dict) -> Path:
-    """Collect the dataset described by a resolved config dict; returns its directory."""
+    """Collect the dataset described by a resolved config dict; returns its directory.
+
+    Raises ValueError (with one line to show) for a bad config, another config
+    in ``out``, or a failure to write (OutputError); nothing partial is left.
+    """
+    validate(config)
     out = Path(config["out"])
-    formats_of(config["format"])  # validate early
     plan = make_plan(
         config["scenes"], config["split"], config["episodes_per_scene"], config["episodes_per_shard"], config["seed"]
     )
+    finished_before = {j.index for j in plan if sidecar_path(out, j).exists()}
+    try:
+        _collect(out, config, plan)
+    except BaseException as err:
+        with contextlib.suppress(OSError):  # the error to report is the first one
+            _remove_partial(out)  # the pool is gone by now, so its workers' temporaries are stale
+        if isinstance(err, OSError):
+            raise OutputError(_write_error(err, out, config, plan, finished_before)) from None
+        raise
+    return out
+
+
+def _collect(out: Path, config: dict, plan) -> None:
     todo_range = select_shards(plan, config["shards"])
     fp = fingerprint(config)
     out.mkdir(parents=True, exist_ok=True)
     _check_or_write_plan(out, config, fp)
-    removed = remove_stale_temporaries(out)
+    removed = _remove_partial(out)
     if removed:
         print(f"removed {len(removed)} partial files from an interrupted run")
     todo = [j for j in todo_range if not shard_is_complete(out, j, config["format"], fp)]
@@ -122,37 +163,84 @@ def collect(config: dict) -> Path:
         mininterval=0.1 if interactive else 10.0,
     )
     try:
-        if config["workers"] <= 1 or len(todo) <= 1:
-            for job in todo:
-                collect_shard(job, config, out, fp, on_step=lambda: bar.update(1))
-        else:
-            _run_pool(todo, config, out, fp, bar)
+        busy = _run(todo, config, out, fp, bar, wait=False)
+        if busy:  # held by another collector: wait for each, and collect it if that one did not finish
+            names = ", ".join(j.name for j in busy[:3]) + (", ..." if len(busy) > 3 else "")
+            tqdm.write(f"waiting for shards that another process is collecting: {names}")
+            _run(busy, config, out, fp, bar, wait=True)
     finally:
         bar.close()
+    _remove_partial(out)  # e.g. of a collector killed beside this one
     if all(shard_is_complete(out, j, config["format"], fp, check_hash=False) for j in plan):
         finalize(out, config, plan, fp)
         print(f"{out}: complete; see {out / 'README.md'}")
     else:
         missing = [j.index for j in plan if not sidecar_path(out, j).exists()]
         print(f"{out}: {len(missing)} shards still to collect (e.g. {missing[:5]}); rerun to continue")
-    return out
 
 
-def _run_pool(todo, config, out, fp, bar) -> None:
+def _run(todo, config, out, fp, bar, wait: bool) -> list:
+    """Claim and collect each shard, logging a line per shard; returns the busy ones."""
+    by_index = {j.index: j for j in todo}
+    if config["workers"] <= 1 or len(todo) <= 1:
+        results = (_claim(j, config, out, fp, wait, on_step=lambda: bar.update(1)) for j in todo)
+    else:
+        results = _pool_results(todo, config, out, fp, bar, wait)
+    busy = []
+    with contextlib.closing(results):  # on an error here too, the pool ends before the caller cleans up
+        for index, status, rows in results:
+            name = by_index[index].name
+            if status == "collected":
+                tqdm.write(f"{name}: collected ({rows} transitions)")
+            elif status == "done":
+                tqdm.write(f"{name}: finished by another process")
+            else:
+                busy.append(by_index[index])
+    return busy
+
+
+def _pool_results(todo, config, out, fp, bar, wait: bool):
+    """Yield _claim's results from a pool of worker processes, as they finish."""
     ctx = mp.get_context("fork")
     counter = ctx.Value("q", 0)
+    start = bar.n
     workers = min(config["workers"], len(todo))
+    # Leaving the block (an error in a worker included) terminates and joins the workers.
     with ctx.Pool(workers, initializer=_init_worker, initargs=(counter,), maxtasksperchild=None) as pool:
-        pending = pool.imap_unordered(_work, [(j, config, str(out), fp) for j in todo])
-        done = 0
-        while done < len(todo):
-            try:
-                pending.next(timeout=0.2)
-                done += 1
-            except mp.TimeoutError:
-                pass
-            bar.update(counter.value - bar.n)
-        bar.update(counter.value - bar.n)
+        pending = pool.imap_unordered(_work, [(j, config, str(out), fp, wait) for j in todo])
+        for _ in todo:
+            while True:
+                try:
+                    result = pending.next(timeout=0.2)
+                    break
+                except mp.TimeoutError:
+                    bar.update(start + counter.value - bar.n)
+            bar.update(start + counter.value - bar.n)
+            yield result
+
+
+def _remove_partial(out: Path) -> list[Path]:
+    """Remove temporaries and shard locks left by processes that are no longer running."""
+    for lock in (out / "shards").glob(".shard-*.lock"):
+        with try_lock(lock):  # removed on release when free; kept when held
+            pass
+    return remove_stale_temporaries(out)
+
+
+def _write_error(err: OSError, out: Path, config: dict, plan, finished_before: set[int]) -> str:
+    """One line: what failed, how much got written, what to do."""
+    finished = [j for j in plan if sidecar_path(out, j).exists()]
+    new = [j for j in finished if j.index not in finished_before]
+    size = sum(p.stat().st_size for j in new for p in shard_paths(out, j, config["format"]).values() if p.exists())
+    amount = f"{size / 1e6:.1f} MB" if size >= 1e5 else f"{size / 1e3:.0f} kB"
+    written = (
+        f"this run wrote {len(new)} shard{'' if len(new) == 1 else 's'} ({amount}); "
+        f"{len(finished)} of {len(plan)} shards are finished and kept, partial files removed"
+    )
+    reason = os.strerror(err.errno) if err.errno else str(err).splitlines()[0]
+    if err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"the disk at {out} is full ({reason}): {written}; free some space and rerun to continue"
+    return f"could not write {err.filename or out} ({reason}): {written}; rerun once that is fixed"
 
 
 def finalize(out: Path, config: dict, plan, fp: str) -> dict:

@@ -3,7 +3,9 @@
 Files of a shard (``parquet/shard-00003.parquet``, ``mcap/shard-00003.mcap``)
 are written under temporary names and renamed when closed; the sidecar
 ``shards/shard-00003.json`` (rows, bytes, sha256, statistics) is written last
-and is what marks the shard as finished.
+and is what marks the shard as finished. While a process collects a shard it
+holds the lock ``shards/.shard-00003.lock``, so collectors sharing a directory
+never collect the same shard at once.
 """
 
 from __future__ import annotations
@@ -40,6 +42,11 @@ def shard_paths(out: Path, job: ShardJob, fmt: str) -> dict[str, Path]:
 
 def sidecar_path(out: Path, job: ShardJob) -> Path:
     return out / "shards" / f"{job.name}.json"
+
+
+def lock_path(out: Path, job: ShardJob) -> Path:
+    """The lock file held by the process collecting the shard (see data.atomic.try_lock)."""
+    return out / "shards" / f".{job.name}.lock"
 
 
 def episode_config(config: dict) -> EpisodeConfig:
