@@ -16,6 +16,17 @@ def _fmt_bytes(n: float) -> str:
     return f"{n:.1f} GB"
 
 
+def _intrinsics(stats: dict) -> str:
+    k = stats["fields"].get("intrinsics")
+    return ", ".join(f"{v:g}" for v in k["mean"]) if k else "?"
+
+
+def _short_line(short: list) -> str:
+    if not short:
+        return "every episode got the objects it asked for"
+    return f"{len(short)} episodes got fewer objects than asked (listed below)"
+
+
 def write_card(out: Path, manifest: dict, stats: dict) -> None:
     cfg = manifest["config"]
     rows = manifest["rows"]
@@ -35,10 +46,11 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         f"- scenes: `{cfg['scenes']}`" + (f", split `{cfg['split']}` only" if cfg["split"] else ""),
         f"- {stats['episodes']} episodes × {cfg['steps_per_episode']} steps = {rows} transitions, "
         f"{len(manifest['shards'])} shards",
-        f"- images {cfg['resolution']}×{cfg['resolution']} (RGB, depth in metres, instance segmentation), "
-        f"Parquet image encoding `{cfg['image_encoding']}`",
+        f"- images {cfg['resolution']}×{cfg['resolution']} (RGB, depth in metres, instance segmentation); "
+        f"intrinsics fx, fy, cx, cy = {_intrinsics(stats)} (measured from the renderer's frames)",
         f"- {cfg['episode']['objects_min']}–{cfg['episode']['objects_max']} movable objects per episode, "
-        "variants 1–4 in train/val scenes and 5 in test scenes",
+        "variants 1–4 in train/val scenes and 5 in test scenes; "
+        + _short_line(stats.get("episodes_short_of_objects", [])),
         "- files: "
         + ", ".join(
             f"{fmt} {_fmt_bytes(b)} ({_fmt_bytes(b / max(rows, 1))} per transition)" for fmt, b in sizes.items()
@@ -73,6 +85,19 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
             f"| {cat} | {d['pushes']} | {d['moved_share']:.0%} | {d['median_m']:.2f} "
             f"| {d['p90_m']:.2f} | {d['max_m']:.2f} |"
         )
+    rolled = stats.get("pushes_rolled_back", 0)
+    kinds = ", ".join(f"{k} {v}" for k, v in stats.get("anomalies", {}).items() if v) or "none"
+    lines += [
+        "",
+        f"{rolled} pushes were rolled back for a physics anomaly (by kind: {kinds}); those rows have "
+        "`success` false, the kinds in `anomalies` and the details in `message`. No stored state has an object "
+        "more than 5 mm into the floor or 1 cm into another body.",
+    ]
+    short = stats.get("episodes_short_of_objects", [])
+    if short:
+        lines += ["", "Episodes with fewer objects than asked (no free floor for the rest):", ""]
+        lines += [f"- `{e['episode_id']}`: {e['objects']} of {e['requested']}" for e in short[:20]]
+        lines += [f"- … and {len(short) - 20} more (`stats.json`)"] if len(short) > 20 else []
     lines += [
         "",
         "## Files",
@@ -92,6 +117,11 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         "import pyarrow.dataset as ds            # no project code needed",
         f"table = ds.dataset('{out}/parquet').to_table(columns=['scene', 'action', 'pose_before', 'pose_after'])",
         "",
+        "import datasets                         # Hugging Face: typed columns from the stored features",
+        f"hf = datasets.load_dataset('parquet', data_dir='{out}/parquet', split='train')",
+        "hf.features['action'].int2str(0)        # 'MoveAhead'",
+        "row = hf.with_format('numpy', dtype=None)[0]  # dtype=None keeps uint8/float64 (HF's default widens them)",
+        "",
         "from data.dataset import TransitionDataset  # decoded images and tensors",
         f"sample = TransitionDataset('{out}', split='train')[0]",
         "```",
@@ -103,15 +133,16 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         "| column | type | shape | meaning |",
         "|---|---|---|---|",
     ]
+    res = cfg["resolution"]
     for f in FIELDS:
-        shape = "×".join(map(str, f.shape)) if f.shape else "scalar"
-        lines.append(
-            f"| `{f.name}` | {f.dtype if f.kind != 'image' else 'bytes (' + f.dtype + ')'} | {shape} | {f.doc} |"
-        )
+        shape = "×".join(str({"H": res, "W": res}.get(d, d)) for d in f.shape) if f.shape else "scalar"
+        doc = f.doc + (f" ({', '.join(f'{k} {n}' for k, n in enumerate(f.names))})" if f.names else "")
+        lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {doc} |")
     lines += [
         "",
-        "Image bytes: `raw` is the array's bytes, row-major little-endian, shape from the file metadata",
-        "(`pushnav.image_height`, `pushnav.image_width`); `png` stores rgb and segmentation as PNG, depth raw.",
+        "Arrays are nested fixed-size lists whose type carries the shape (N objects: a list of them); the",
+        "names of coded columns are in each field's metadata (`pushnav.names`) and in the Hugging Face",
+        "features (`ClassLabel`) under the schema metadata key `huggingface`.",
         "",
         "## How it was made",
         "",

@@ -8,6 +8,7 @@ whichever worker runs it and whatever ran before it in that process.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -18,6 +19,8 @@ from sim.catalog import CATEGORIES, TEST_VARIANTS, TRAIN_VARIANTS
 from sim.scenes import scene_spec
 from sim.seeding import stable_rng
 from sim.world import StepResult, World
+
+log = logging.getLogger(__name__)
 
 DEFAULT_WEIGHTS = {
     "MoveAhead": 4.0,
@@ -92,18 +95,22 @@ def run_episode(world: World, scene: str, episode: int, seed: int, config: Episo
     world.spawn_random_objects(
         count, rng, variants=split_variants(spec.split), near=(agent.x, agent.y), max_distance=config.spawn_radius_m
     )
+    episode_id = f"{scene}-{episode:05d}"
+    if world.spawn_failures:  # the records say so too (objects_requested), and the dataset card counts them
+        log.warning("%s: %d of %d objects placed; %s", episode_id, len(world.objects), count, world.spawn_failures)
     policy = RandomPolicy(config.policy, rng)
     objects = world.objects
     static = {
-        "episode_id": f"{scene}-{episode:05d}",
+        "episode_id": episode_id,
         "episode": episode,
         "scene": scene,
         "room_type": spec.room_type,
         "split": spec.split,
         "seed": seed,
         "intrinsics": world.intrinsics.as_array(),
+        "objects_requested": count,
         "object_id": np.array([o.id for o in objects], dtype=np.int16),
-        "object_category": np.array([CATEGORIES.index(o.category) for o in objects], dtype=np.int8),
+        "object_category": np.array([CATEGORIES.index(o.category) for o in objects], dtype=np.int64),
         "object_variant": np.array([o.spec.variant for o in objects], dtype=np.int8),
         "object_mass": np.array([o.spec.mass for o in objects], dtype=np.float32),
     }
@@ -120,6 +127,8 @@ def run_episode(world: World, scene: str, episode: int, seed: int, config: Episo
             "action": int(action),
             "success": bool(r.success),
             "pushed_object": -1 if r.pushed_object is None else int(r.pushed_object),
+            "message": r.message,
+            "anomalies": [a.kind for a in r.anomalies],
             "rgb": obs.rgb,
             "depth": obs.depth,
             "segmentation": obs.segmentation.astype(np.uint16),

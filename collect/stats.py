@@ -13,12 +13,13 @@ import numpy as np
 from data.schema import FIELDS
 from sim.actions import Action
 from sim.catalog import CATEGORIES
+from sim.world import ANOMALY_KINDS
 
 MOVED_M = 0.01  # an object "moved" when its position changed by more than this
 
 # Numeric fields summarised component-wise (last axis) or as one scalar.
 _SUMMARISED = [f for f in FIELDS if f.kind in ("vector", "objects") or f.name in ("rgb", "depth")]
-_SUMMARISED = [f for f in _SUMMARISED if f.dtype not in ("bool",) and f.name not in ("object_id",)]
+_SUMMARISED = [f for f in _SUMMARISED if f.dtype != "bool" and f.name != "object_id" and not f.names]
 
 
 def _components(field, value) -> np.ndarray:
@@ -41,6 +42,9 @@ class ShardStats:
         self.succeeded = np.zeros(len(Action), dtype=np.int64)
         self.moved_something = np.zeros(len(Action), dtype=np.int64)
         self.pushes: list[tuple[int, float]] = []  # (category index, displacement of the pushed object, m)
+        self.rolled_back = 0  # pushes undone for a physics anomaly
+        self.anomalies = dict.fromkeys(ANOMALY_KINDS, 0)  # what went wrong in them (a push may have several)
+        self.short_episodes: list[dict] = []  # episodes with fewer objects than they asked for
         self.fields: dict[str, dict] = {}
 
     def add(self, record: dict) -> None:
@@ -51,6 +55,12 @@ class ShardStats:
         self.succeeded[a] += record["success"]
         delta = np.linalg.norm(record["pose_after"][:, :3] - record["pose_before"][:, :3], axis=1)
         self.moved_something[a] += bool((delta > MOVED_M).any())
+        self.rolled_back += bool(record["anomalies"])
+        for kind in record["anomalies"]:
+            self.anomalies[kind] += 1
+        if record["step"] == 0 and len(record["object_id"]) < record["objects_requested"]:
+            got, asked = len(record["object_id"]), record["objects_requested"]
+            self.short_episodes.append({"episode_id": record["episode_id"], "objects": got, "requested": asked})
         if record["pushed_object"] >= 0 and record["success"]:
             k = int(np.flatnonzero(record["object_id"] == record["pushed_object"])[0])
             self.pushes.append((int(record["object_category"][k]), float(delta[k])))
@@ -77,6 +87,9 @@ class ShardStats:
             "succeeded": self.succeeded.tolist(),
             "moved_something": self.moved_something.tolist(),
             "pushes": [list(p) for p in self.pushes],
+            "rolled_back": self.rolled_back,
+            "anomalies": self.anomalies,
+            "short_episodes": self.short_episodes,
             "fields": {
                 k: {n: (v.tolist() if isinstance(v, np.ndarray) else v) for n, v in s.items()}
                 for k, s in self.fields.items()
@@ -119,6 +132,7 @@ def merge(parts: list[dict]) -> dict:
                 "max_m": round(float(d.max()), 4),
             }
     push_steps = int(actions[push_ids].sum())
+    short = sorted((e for p in parts for e in p["short_episodes"]), key=lambda e: e["episode_id"])
     return {
         "rows": rows,
         "episodes": sum(p["episodes"] for p in parts),
@@ -131,5 +145,8 @@ def merge(parts: list[dict]) -> dict:
         "share_of_steps_that_moved_something": round(float(moved.sum() / max(rows, 1)), 4),
         "share_of_pushes_that_moved_something": round(float(moved[push_ids].sum() / max(push_steps, 1)), 4),
         "push_displacement_by_category": per_category,
+        "pushes_rolled_back": sum(p["rolled_back"] for p in parts),
+        "anomalies": {k: sum(p["anomalies"][k] for p in parts) for k in ANOMALY_KINDS},
+        "episodes_short_of_objects": short,
         "fields": dict(sorted(fields.items())),
     }

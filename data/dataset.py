@@ -19,7 +19,7 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler
 
 from data.errors import ShardError
-from data.parquet_io import ParquetShard, decode_image
+from data.parquet_io import ParquetShard, flat_values
 from data.schema import BY_NAME
 
 MANIFEST = "manifest.json"
@@ -99,12 +99,8 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
         return table.column(name).combine_chunks()
 
     def images(name):
-        data = col(name).to_pylist()
-        if shard.encoding == "raw" or name == "depth":
-            dtype = np.dtype(BY_NAME[name].dtype).newbyteorder("<")
-            shape = (n, h, w, 3) if name == "rgb" else (n, h, w)
-            return np.frombuffer(b"".join(data), dtype=dtype).reshape(shape).astype(BY_NAME[name].dtype)
-        return np.stack([decode_image(name, b, shard.encoding, h, w) for b in data])
+        shape = (n, h, w, 3) if name == "rgb" else (n, h, w)
+        return flat_values(col(name)).reshape(shape)
 
     def padded(name, dtype):
         c = col(name)
@@ -112,9 +108,8 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
         counts = np.diff(offsets)
         if counts.max(initial=0) > max_objects:
             raise ValueError(f"{shard.path}: {counts.max()} objects in a transition; raise max_objects ({max_objects})")
-        flat = c.flatten()
         tail = BY_NAME[name].shape[1:]
-        values = (flat.flatten() if tail else flat).to_numpy(zero_copy_only=False).reshape(-1, *tail)
+        values = flat_values(c).reshape(-1, *tail)
         out = np.zeros((n, max_objects, *tail), dtype=dtype)
         rows = np.repeat(np.arange(n), counts)
         slots = np.arange(len(values)) - np.repeat(offsets[:-1], counts)
@@ -142,7 +137,7 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
         "scene": np.array(col("scene").to_pylist(), dtype=object),
     }
     for name in ("agent_before", "agent_after", "camera_before", "camera_after", "intrinsics"):
-        out[name] = col(name).flatten().to_numpy().astype(np.float64).reshape(n, *BY_NAME[name].shape)
+        out[name] = flat_values(col(name)).reshape(n, *BY_NAME[name].shape)
     for name, dtype in (
         ("object_category", np.int64),
         ("object_variant", np.int64),

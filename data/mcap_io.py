@@ -13,7 +13,9 @@ topic                       schema (encoding)           content
 ``/tf``                     foxglove.FrameTransforms    world->agent, agent->camera,
                                                         world->object_<id> (state before)
 ``/objects``                foxglove.PosesInFrame       object poses before, frame ``world``
-``/transition``             pushnav.Transition (json)   every non-image field, lossless
+``/transition``             pushnav.Transition (json)   every non-image field, lossless, and the
+                                                        names of coded fields (``action_name``,
+                                                        ``object_category_name``)
 ==========================  ==========================  ==================================
 
 The shard's meta dict (plus ``schema_version``) is an MCAP Metadata record
@@ -90,6 +92,9 @@ def _transition_json_schema() -> bytes:
             props[f.name] = {"type": _JSON_TYPES.get(f.dtype, "integer"), "description": f.doc}
         else:
             props[f.name] = {"type": "array", "description": f"{f.doc} ({f.dtype}, shape {list(f.shape)})"}
+        if f.names:  # the names travel beside the codes: "action_name", "object_category_name"
+            name_of = {"type": "string", "enum": list(f.names)}
+            props[f"{f.name}_name"] = name_of if f.kind == "scalar" else {"type": "array", "items": name_of}
     schema = {
         "title": "pushnav.Transition",
         "type": "object",
@@ -210,6 +215,10 @@ def _record_messages(record: dict, stamp: Timestamp) -> list[tuple[str, object]]
     out.append((OBJECTS_TOPIC, poses))
     # Python's json writes floats with repr, which round-trips float64 exactly.
     transition = {f.name: _to_json(record[f.name]) for f in TRANSITION_FIELDS}
+    for f in TRANSITION_FIELDS:
+        if f.names:
+            codes = np.asarray(record[f.name])
+            transition[f"{f.name}_name"] = f.names[int(codes)] if f.kind == "scalar" else [f.names[c] for c in codes]
     out.append((TRANSITION_TOPIC, json.dumps(transition).encode()))
     return out
 
@@ -419,6 +428,8 @@ def _decode_record(path: Path, index: int, messages: dict[str, bytes]) -> dict:
             value = transition[f.name]
             if f.kind == "scalar":
                 record[f.name] = _decode_scalar(f, value)
+            elif f.kind == "list":
+                record[f.name] = list(value)
             else:
                 shape = tuple(n if s == "N" else s for s in f.shape)
                 record[f.name] = np.asarray(value, dtype=f.dtype).reshape(shape)

@@ -1,15 +1,18 @@
 """Parquet shards: the training store.
 
-One row per transition, columns as in :mod:`data.schema`. Standard Arrow types
-only, so ``pyarrow.dataset.dataset(DIR / "parquet")`` reads a dataset without
-this project's code: images are ``binary`` columns whose bytes are described
-by the file's key-value metadata (``pushnav.image_encoding``, height, width);
-fixed-size vectors are fixed-size lists, per-object arrays are lists.
+One row per transition, columns as in :mod:`data.schema`, in types that say
+what they hold, so pyarrow, polars, duckdb and Hugging Face ``datasets`` read
+correct arrays without this project's code:
 
-Image encodings: ``raw`` stores the arrays' bytes (row-major, little-endian;
-rgb uint8 HxWx3, depth float32 HxW, segmentation uint16 HxW) and lets Parquet's
-zstd compress them; ``png`` stores rgb and segmentation as PNG and depth raw.
-Both are lossless. Pages carry CRC checksums, verified on read.
+- images and matrices are nested fixed-size lists whose type carries the shape
+  (rgb ``uint8[H][W][3]``, depth ``float32[H][W]``, segmentation ``uint16[H][W]``,
+  cameras ``float64[4][4]``); per-object arrays are lists of them;
+- enumerations (``action``, ``object_category``) are int64 codes whose names are
+  in the field metadata (``pushnav.names``) and in the Hugging Face features
+  (``ClassLabel``) stored under the schema metadata key ``huggingface``;
+- the file's key-value metadata holds the schema version and the shard's meta.
+
+Parquet's zstd compresses the arrays; pages carry CRC checksums, verified on read.
 """
 
 from __future__ import annotations
@@ -17,58 +20,90 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from data.errors import ShardError
-from data.schema import BY_NAME, FIELDS, SCHEMA_VERSION, SchemaError, check_version
+from data.schema import FIELDS, SCHEMA_VERSION, SchemaError, check_version
 
-IMAGE_ENCODINGS = ("raw", "png")
 ROW_GROUP_ROWS = 32  # small groups: the Dataset decodes one group at a time
-_SCALAR_TYPES = {"str": pa.string(), "int8": pa.int8(), "int16": pa.int16(), "int32": pa.int32(), "int64": pa.int64()}
-_SCALAR_TYPES |= {"bool": pa.bool_(), "float32": pa.float32(), "float64": pa.float64(), "uint8": pa.uint8()}
-_SCALAR_TYPES |= {"uint16": pa.uint16()}
+IMAGE_ENCODINGS = ("raw",)  # typed arrays only since schema version 2 (png blobs could not carry their shape)
+_ARROW = {"str": pa.string(), "bool": pa.bool_(), "float32": pa.float32(), "float64": pa.float64()}
+_ARROW |= {k: getattr(pa, k)() for k in ("int8", "int16", "int32", "int64", "uint8", "uint16")}
 
 
-def _arrow_type(field) -> pa.DataType:
-    base = _SCALAR_TYPES[field.dtype]
+def _fixed(base: pa.DataType, shape) -> pa.DataType:
+    """Nested fixed-size lists of ``shape`` (outermost first); elements are never null."""
+    for d in reversed(shape):
+        base = pa.list_(pa.field("element", base, nullable=False), d)
+    return base
+
+
+def arrow_type(field, height: int, width: int) -> pa.DataType:
+    base = _ARROW[field.dtype]
     if field.kind == "scalar":
         return base
-    if field.kind == "image":
-        return pa.binary()
-    if field.kind == "vector":
-        return pa.list_(base, int(np.prod(field.shape)))
-    inner = field.shape[1:]  # objects: (N,) or (N, 7)
-    return pa.list_(pa.list_(base, int(np.prod(inner)))) if inner else pa.list_(base)
+    sizes = {"H": height, "W": width}
+    if field.kind in ("image", "vector"):
+        return _fixed(base, [sizes.get(d, d) for d in field.shape])
+    return pa.list_(pa.field("element", _fixed(base, field.shape[1:]), nullable=False))  # objects, list
 
 
-ARROW_SCHEMA = pa.schema([pa.field(f.name, _arrow_type(f), nullable=False) for f in FIELDS])
+def _hf_feature(field, height: int, width: int) -> dict:
+    """The Hugging Face ``datasets`` feature of a column (as ``Features.to_dict`` writes it)."""
+    if field.names is not None:
+        leaf = {"_type": "ClassLabel", "names": list(field.names)}
+    else:
+        leaf = {"_type": "Value", "dtype": {"str": "string"}.get(field.dtype, field.dtype)}
+    if field.kind == "scalar":
+        return leaf
+    sizes = {"H": height, "W": width}
+    shape = [sizes.get(d, d) for d in field.shape]
+    for d in reversed(shape):
+        leaf = {"_type": "List", "feature": leaf} | ({"length": d} if isinstance(d, int) else {})
+    return leaf
 
 
-# ---------------------------------------------------------------- images ----
+def arrow_schema(height: int, width: int, metadata: dict | None = None) -> pa.Schema:
+    """The Parquet schema of a shard with H x W images, with Hugging Face features metadata."""
+    fields = []
+    for f in FIELDS:
+        meta = {"pushnav.doc": f.doc} | ({"pushnav.names": json.dumps(list(f.names))} if f.names else {})
+        fields.append(pa.field(f.name, arrow_type(f, height, width), nullable=True, metadata=meta))
+    features = {f.name: _hf_feature(f, height, width) for f in FIELDS}
+    kv = {"huggingface": json.dumps({"info": {"features": features}})} | (metadata or {})
+    return pa.schema(fields, metadata=kv)
 
 
-def encode_image(name: str, array: np.ndarray, encoding: str) -> bytes:
-    if encoding == "png" and name != "depth":
-        img = array[..., ::-1] if name == "rgb" else array  # OpenCV writes BGR
-        ok, buf = cv2.imencode(".png", np.ascontiguousarray(img), [cv2.IMWRITE_PNG_COMPRESSION, 1])
-        if not ok:
-            raise ValueError(f"PNG encoding of {name} failed")
-        return buf.tobytes()
-    return np.ascontiguousarray(array, dtype=np.dtype(BY_NAME[name].dtype).newbyteorder("<")).tobytes()
+def _column(field, values: list, type_: pa.DataType) -> pa.Array:
+    """One column of a row group from the records' values."""
+    if field.kind in ("scalar", "list"):
+        return pa.array(values, type=type_)
+    if field.kind in ("image", "vector"):
+        flat = np.concatenate([np.asarray(v, dtype=field.dtype).reshape(-1) for v in values])
+        return _nest(pa.array(flat), type_)
+    counts = np.array([len(v) for v in values])
+    flat = np.concatenate([np.asarray(v, dtype=field.dtype).reshape(-1) for v in values])
+    offsets = pa.array(np.concatenate([[0], np.cumsum(counts)]).astype(np.int32))
+    return pa.ListArray.from_arrays(offsets, _nest(pa.array(flat), type_.value_type), type=type_)
 
 
-def decode_image(name: str, data: bytes, encoding: str, height: int, width: int) -> np.ndarray:
-    f = BY_NAME[name]
-    if encoding == "png" and name != "depth":
-        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise ValueError(f"{name}: PNG data does not decode")
-        return np.ascontiguousarray(img[..., ::-1]) if name == "rgb" else img.astype(f.dtype, copy=False)
-    shape = (height, width, 3) if name == "rgb" else (height, width)
-    return np.frombuffer(data, dtype=np.dtype(f.dtype).newbyteorder("<")).reshape(shape).astype(f.dtype, copy=False)
+def _nest(flat: pa.Array, type_: pa.DataType) -> pa.Array:
+    """Wrap flat values in the fixed-size lists of ``type_`` (zero-copy)."""
+    if not pa.types.is_fixed_size_list(type_):
+        return flat
+    return pa.FixedSizeListArray.from_arrays(_nest(flat, type_.value_type), type=type_)
+
+
+def flat_values(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
+    """The innermost values of a (list of) fixed-size list column as one flat numpy array."""
+    values = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    if pa.types.is_list(values.type):
+        values = values.flatten()
+    while pa.types.is_fixed_size_list(values.type):
+        values = values.flatten()
+    return values.to_numpy(zero_copy_only=False)
 
 
 # ---------------------------------------------------------------- writer ----
@@ -77,35 +112,33 @@ def decode_image(name: str, data: bytes, encoding: str, height: int, width: int)
 class ParquetShardWriter:
     """Append records; row groups of ROW_GROUP_ROWS; ``close()`` finishes the file."""
 
-    def __init__(self, path: str | Path, meta: dict, image_encoding: str = "raw", height: int = 0, width: int = 0):
+    def __init__(self, path: str | Path, meta: dict, image_encoding: str = "raw"):
         if image_encoding not in IMAGE_ENCODINGS:
             raise ValueError(f"image_encoding={image_encoding!r}; valid: {', '.join(IMAGE_ENCODINGS)}")
         self.path = Path(path)
-        self.encoding = image_encoding
         self.meta = {"schema_version": SCHEMA_VERSION, **meta}
         self._pending: list[dict] = []
         self._writer: pq.ParquetWriter | None = None
-        self._size = (height, width)
+        self.schema: pa.Schema | None = None
         self.rows = 0
 
     def write(self, record: dict) -> None:
         if self._writer is None:
             h, w = record["depth"].shape
-            self._size = (h, w)
             kv = {
                 "pushnav.schema_version": str(SCHEMA_VERSION),
-                "pushnav.image_encoding": self.encoding,
                 "pushnav.image_height": str(h),
                 "pushnav.image_width": str(w),
                 "pushnav.meta": json.dumps(self.meta, sort_keys=True),
             }
+            self.schema = arrow_schema(h, w, kv)
             self._writer = pq.ParquetWriter(
                 self.path,
-                ARROW_SCHEMA.with_metadata(kv),
+                self.schema,
                 compression="zstd",
                 compression_level=3,
                 write_page_checksum=True,
-                use_dictionary=["episode_id", "scene", "room_type", "split"],
+                use_dictionary=["episode_id", "scene", "room_type", "split", "message"],
                 write_statistics=["episode_id", "episode", "step", "scene", "split", "action"],
             )
         self._pending.append(record)
@@ -116,18 +149,8 @@ class ParquetShardWriter:
     def _flush(self) -> None:
         if not self._pending:
             return
-        columns = {}
-        for f in FIELDS:
-            values = [r[f.name] for r in self._pending]
-            if f.kind == "image":
-                values = [encode_image(f.name, v, self.encoding) for v in values]
-            elif f.kind == "vector":
-                values = [np.asarray(v, dtype=f.dtype).ravel() for v in values]
-            elif f.kind == "objects":
-                values = [np.asarray(v, dtype=f.dtype).reshape(len(v), -1) if len(f.shape) > 1 else v for v in values]
-                values = [list(v) if len(f.shape) > 1 else np.asarray(v, dtype=f.dtype) for v in values]
-            columns[f.name] = pa.array(values, type=ARROW_SCHEMA.field(f.name).type)
-        self._writer.write_table(pa.table(columns, schema=ARROW_SCHEMA), row_group_size=ROW_GROUP_ROWS)
+        columns = [_column(f, [r[f.name] for r in self._pending], self.schema.field(f.name).type) for f in FIELDS]
+        self._writer.write_table(pa.Table.from_arrays(columns, schema=self.schema), row_group_size=ROW_GROUP_ROWS)
         self._pending.clear()
 
     def close(self) -> None:
@@ -162,13 +185,12 @@ class ParquetShard:
         try:
             check_version(kv.get("pushnav.schema_version"), str(self.path))
         except SchemaError as err:
-            raise ShardError(
-                self.path, str(err).removeprefix(f"{self.path}: "), "re-collect it with this code"
-            ) from None
-        if self._file.schema_arrow.remove_metadata() != ARROW_SCHEMA:
-            raise ShardError(self.path, "columns differ from the transition schema of this schema version")
-        self.encoding = kv["pushnav.image_encoding"]
+            problem, _, fix = str(err).removeprefix(f"{self.path}: ").partition("; ")
+            raise ShardError(self.path, problem, fix or "re-collect it with this code") from None
         self.height, self.width = int(kv["pushnav.image_height"]), int(kv["pushnav.image_width"])
+        want = arrow_schema(self.height, self.width)
+        if not self._file.schema_arrow.remove_metadata().equals(want.remove_metadata()):
+            raise ShardError(self.path, "columns differ from the transition schema of this schema version")
         self.meta = json.loads(kv.get("pushnav.meta", "{}"))
         self.num_rows = self._file.metadata.num_rows
         self.num_row_groups = self._file.num_row_groups
@@ -185,37 +207,28 @@ class ParquetShard:
             raise ShardError(self.path, f"corrupt data ({err})") from None
 
     def read_row_group(self, index: int) -> list[dict]:
-        return table_to_records(self.read_table(index), self.encoding, self.height, self.width, self.path)
+        return table_to_records(self.read_table(index), self.height, self.width)
 
     def __iter__(self):
         for i in range(self.num_row_groups):
             yield from self.read_row_group(i)
 
 
-def table_to_records(table: pa.Table, encoding: str, height: int, width: int, path=None) -> list[dict]:
+def table_to_records(table: pa.Table, height: int, width: int) -> list[dict]:
     """Decode a table of transitions into record dicts (see data.schema)."""
     n = table.num_rows
+    sizes = {"H": height, "W": width}
     cols = {}
     for f in FIELDS:
         col = table.column(f.name).combine_chunks()
-        if f.kind == "scalar":
+        if f.kind in ("scalar", "list"):
             cols[f.name] = col.to_pylist()
-        elif f.kind == "image":
-            try:
-                cols[f.name] = [decode_image(f.name, b, encoding, height, width) for b in col.to_pylist()]
-            except ValueError as err:
-                raise ShardError(path or "<table>", f"image does not decode: {err}") from None
-        elif f.kind == "vector":
-            cols[f.name] = col.flatten().to_numpy().astype(f.dtype).reshape(n, *f.shape)
+        elif f.kind in ("image", "vector"):
+            cols[f.name] = flat_values(col).astype(f.dtype).reshape(n, *(sizes.get(d, d) for d in f.shape))
         else:
             offsets = col.offsets.to_numpy()
-            flat = col.flatten()
-            flat = flat.flatten() if len(f.shape) > 1 else flat
-            values = flat.to_numpy(zero_copy_only=False).astype(f.dtype)
-            per = int(np.prod(f.shape[1:])) if len(f.shape) > 1 else 1
-            cols[f.name] = [
-                values[a * per : b * per].reshape(-1, *f.shape[1:]) for a, b in zip(offsets[:-1], offsets[1:])
-            ]
+            values = flat_values(col).astype(f.dtype).reshape(-1, *f.shape[1:])  # a writable copy
+            cols[f.name] = [values[a:b] for a, b in zip(offsets[:-1], offsets[1:])]
     return [{name: cols[name][i] for name in cols} for i in range(n)]
 
 

@@ -6,8 +6,12 @@ have the dtypes and shapes listed there (N = number of objects in the episode,
 H x W the image size). Writers (Parquet, MCAP) and readers convert between this
 form and their files; ``validate_record`` checks it.
 
+Enumerations (actions, object categories) are stored as integer codes whose
+``names`` the schema lists; the files carry those names too (Parquet field
+metadata and Hugging Face ``ClassLabel`` features; MCAP ``/transition`` JSON).
+
 Bump :data:`SCHEMA_VERSION` whenever a field is added, removed or changes
-meaning; readers refuse versions they do not know.
+meaning; readers refuse versions they do not know, saying what changed.
 """
 
 from __future__ import annotations
@@ -16,8 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SCHEMA_VERSION = 1
-KNOWN_VERSIONS = (1,)
+from sim.actions import Action
+from sim.catalog import CATEGORIES
+from sim.world import ANOMALY_KINDS
+
+SCHEMA_VERSION = 2
+KNOWN_VERSIONS = (2,)
+# What older versions lacked, for the message that refuses them.
+RETIRED_VERSIONS = {
+    1: "intrinsics half a pixel off what the renderer draws, images as untyped binary blobs, "
+    "no action or category names, no spawn and anomaly records",
+}
+ACTION_NAMES = tuple(a.name for a in Action)
 
 
 class SchemaError(ValueError):
@@ -27,10 +41,11 @@ class SchemaError(ValueError):
 @dataclass(frozen=True)
 class Field:
     name: str
-    kind: str  # "scalar", "image", "vector", "objects"
+    kind: str  # "scalar", "image", "vector", "objects", "list" (a variable list of strings)
     dtype: str  # numpy dtype name
     shape: tuple  # per record; "N" objects, "H"/"W" image size
     doc: str
+    names: tuple[str, ...] | None = None  # an enumeration: value k means names[k]
 
 
 FIELDS: tuple[Field, ...] = (
@@ -44,9 +59,17 @@ FIELDS: tuple[Field, ...] = (
     Field("split", "scalar", "str", (), "train | val | test"),
     Field("seed", "scalar", "int64", (), "the episode's seed (all its random choices follow from it)"),
     # the action
-    Field("action", "scalar", "int8", (), "action index, sim.actions.Action (0 MoveAhead ... 9 End)"),
+    Field("action", "scalar", "int64", (), "the action (0 MoveAhead ... 9 End)", ACTION_NAMES),
     Field("success", "scalar", "bool", (), "whether the simulator executed the action"),
     Field("pushed_object", "scalar", "int16", (), "id of the object a push acted on, -1 if none"),
+    Field("message", "scalar", "str", (), "why the action failed, empty if it succeeded"),
+    Field(
+        "anomalies",
+        "list",
+        "str",
+        ("K",),
+        f"physics anomalies that rolled the push back ({', '.join(ANOMALY_KINDS)})",
+    ),
     # observation before the action
     Field("rgb", "image", "uint8", ("H", "W", 3), "RGB image before the action"),
     Field("depth", "image", "float32", ("H", "W"), "depth before the action, metres along the optical axis"),
@@ -60,8 +83,11 @@ FIELDS: tuple[Field, ...] = (
     Field("camera_after", "vector", "float64", (4, 4), "world-from-camera transform after"),
     Field("intrinsics", "vector", "float64", (4,), "fx, fy, cx, cy in pixels"),
     # objects (row k is object id object_id[k])
+    Field(
+        "objects_requested", "scalar", "int16", (), "objects the episode asked for (N is less if some found no place)"
+    ),
     Field("object_id", "objects", "int16", ("N",), "object ids, 1..N, as in segmentation"),
-    Field("object_category", "objects", "int8", ("N",), "category index into sim.catalog.CATEGORIES"),
+    Field("object_category", "objects", "int64", ("N",), "object categories", tuple(CATEGORIES)),
     Field("object_variant", "objects", "int8", ("N",), "variant 1..5"),
     Field("object_mass", "objects", "float32", ("N",), "mass, kg"),
     Field("pose_before", "objects", "float64", ("N", 7), "object pose before: position + quaternion (x, y, z, w)"),
@@ -75,15 +101,18 @@ BY_NAME = {f.name: f for f in FIELDS}
 
 
 def check_version(version, where: str) -> int:
-    """Refuse an unknown schema version with a message naming the file."""
+    """Refuse an unknown schema version with a message naming the file and what to do."""
     try:
         v = int(version)
     except (TypeError, ValueError):
         raise SchemaError(f"{where}: no valid schema version ({version!r}); is this a pushnav shard?") from None
+    if v in RETIRED_VERSIONS:
+        raise SchemaError(
+            f"{where}: schema version {v} is retired ({RETIRED_VERSIONS[v]}); re-collect the dataset with this code"
+        )
     if v not in KNOWN_VERSIONS:
         raise SchemaError(
-            f"{where}: schema version {v} is not known to this code (known: {KNOWN_VERSIONS}); "
-            "update pushnav or re-collect the dataset"
+            f"{where}: schema version {v} is newer than this code knows ({KNOWN_VERSIONS}); update pushnav"
         )
     return v
 
@@ -100,6 +129,10 @@ def validate_record(record: dict) -> None:
     for f in FIELDS:
         value = record[f.name]
         if f.kind == "scalar":
+            continue
+        if f.kind == "list":
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise SchemaError(f"field {f.name}: got {value!r}, want a list of strings")
             continue
         value = np.asarray(value)
         want = tuple(sizes.get(s, s) for s in f.shape)

@@ -25,8 +25,8 @@ arrays, object arrays of str and tuple):
 - ``pushed_object`` (int): the id (1-based, ``world.objects[id - 1]``) of the
   object a push acted on, -1 for other actions and for pushes with nothing in
   reach; ``pushed_category`` (str): its category, ``""`` when none.
-- ``anomalies`` (tuple of str): physics anomalies of a push (it was rolled
-  back), empty when none.
+- ``anomalies`` (tuple of str): the kinds of physics anomaly (``sim.world.ANOMALY_KINDS``)
+  that rolled a push back, empty when none; ``action_message`` has the details.
 - ``path_opened`` / ``path_closed`` (ObsNav, only on the push that did it).
 
 Registered with gymnasium when ``rl`` is imported: ``pushnav/ObsNav-v0`` and
@@ -176,7 +176,7 @@ class InteractiveNavEnv(gym.Env):
             "action_message": str(result.message),
             "pushed_object": pushed,
             "pushed_category": self.world.objects[pushed - 1].category if pushed > 0 else "",
-            "anomalies": tuple(result.anomalies),
+            "anomalies": tuple(a.kind for a in result.anomalies),
         }
 
     def _observation(self, visible: np.ndarray | None = None) -> dict:

@@ -56,6 +56,8 @@ class PhysicsConfig:
     rest_linear_mps: float = 0.02
     rest_angular_rps: float = 0.1
     escape_margin_m: float = 0.05  # how far outside the room counts as an anomaly
+    floor_sink_m: float = 0.005  # an object's lowest point this far below the floor is an anomaly
+    penetration_m: float = 0.01  # two bodies overlapping this deep (pybullet contact distance) is one too
     sleeping: bool = True
 
 

@@ -202,3 +202,28 @@ def split_static(design: BodyDesign) -> list[BodyDesign]:
             anchor = chunk[0]
             chunk[0] = Part(anchor.kind, anchor.size, anchor.pos, anchor.rgba, anchor.rpy, collide=True)
     return [BodyDesign(tuple(c), 0.0, design.friction, design.rolling_friction, design.restitution) for c in chunks]
+
+
+def lowest_point(design: BodyDesign, position, orientation) -> float:
+    """World z of the lowest point of a body's colliding parts at a pose.
+
+    ``position`` is the body frame's (the centre of mass, as pybullet reports it).
+    Exact for boxes, cylinders and spheres; no contact margin as in pybullet's AABBs.
+    """
+    com = design.center_of_mass() if design.mass > 0 else np.zeros(3)
+    body_rot = np.asarray(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    lowest = np.inf
+    for part in design.parts:
+        if not part.collide:
+            continue
+        centre_z = position[2] + body_rot[2] @ (np.asarray(part.pos) - com)
+        up = body_rot[2] @ np.asarray(pb.getMatrixFromQuaternion(pb.getQuaternionFromEuler(part.rpy))).reshape(3, 3)
+        if part.kind == BOX:  # up[j]: how much the part's axis j points up
+            reach = float(np.abs(up) @ (np.asarray(part.size) / 2))
+        elif part.kind == CYLINDER:
+            r, h = part.size
+            reach = abs(up[2]) * h / 2 + r * math.sqrt(max(0.0, 1.0 - up[2] ** 2))
+        else:
+            reach = part.size[0]
+        lowest = min(lowest, centre_z - reach)
+    return float(lowest)

@@ -30,7 +30,8 @@ from sim.catalog import CATEGORIES, VARIANTS, ObjectSpec, object_spec
 from sim.config import WorldConfig
 from sim.navgrid import NavGrid
 from sim.scenes import WALL_HEIGHT, SceneSpec, scene_spec
-from sim.shapes import BOX, BodyDesign, Part, build_body, split_static
+from sim.shapes import BOX, BodyDesign, Part, build_body, lowest_point, split_static
+from sim.textures import texture_file
 
 WALL_THICKNESS = 0.1
 PARKED = (0.0, 0.0, -50.0)  # where the collision probe waits between queries
@@ -65,6 +66,20 @@ class Observation:
     segmentation: np.ndarray  # (H, W) int32 movable-object id, 0 = no movable object
 
 
+@dataclass(frozen=True)
+class Anomaly:
+    """A physically implausible outcome that rolls a push back (or refuses a spawn)."""
+
+    kind: str  # one of ANOMALY_KINDS
+    text: str  # for people: which object, how far
+
+    def __str__(self) -> str:
+        return self.text
+
+
+ANOMALY_KINDS = ("not_finite", "left_room", "in_floor", "interpenetration", "not_at_rest")
+
+
 @dataclass
 class StepResult:
     action: Action
@@ -76,7 +91,7 @@ class StepResult:
     object_visible: np.ndarray  # (N,) bool, visible and within reach after the action
     pushed_object: int | None = None
     message: str = ""  # why the action failed, if it did
-    anomalies: tuple[str, ...] = ()
+    anomalies: tuple[Anomaly, ...] = ()
     settle_steps: int = 0
 
 
@@ -103,6 +118,7 @@ class World:
         self._aabbs: np.ndarray | None = None
         self._camera_key = None
         self.anomaly_count = 0
+        self.spawn_failures: list[str] = []  # objects the last spawn_random_objects could not place, and why
 
     # ------------------------------------------------------------ setup ----
     def load_scene(self, scene: str | SceneSpec) -> None:
@@ -117,9 +133,12 @@ class World:
         )
         self.scene = _Scene(spec)
         self.renderer = Renderer(c, cfg.camera)
-        for design, position, yaw in _structure(spec):
+        textures = {name: pb.loadTexture(texture_file(name), physicsClientId=c) for name in ("boards", "plaster")}
+        for design, position, yaw, texture in _structure(spec):
             for chunk in split_static(design):
                 body, _ = build_body(c, chunk, position, pb.getQuaternionFromEuler((0, 0, yaw)))
+                if texture:
+                    pb.changeVisualShape(body, -1, textureUniqueId=textures[texture], physicsClientId=c)
                 self.scene.static_bodies.append(body)
         r, h = cfg.agent.radius_m, cfg.agent.height_m
         agent_shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=h - 0.02, physicsClientId=c)
@@ -193,7 +212,8 @@ class World:
         if anomalies or moved > 0.05:
             self._remove_last_object()
             raise ValueError(
-                f"{category} v{variant} at ({x:.2f}, {y:.2f}) did not rest in place: {anomalies or 'it moved'}"
+                f"{category} v{variant} at ({x:.2f}, {y:.2f}) did not rest in place: "
+                + ("; ".join(map(str, anomalies)) or "it moved")
             )
         self._update_object_cells(self.objects)
         self._obs = None
@@ -231,32 +251,48 @@ class World:
         near: tuple[float, float] | None = None,
         max_distance: float = np.inf,
         tries_per_object: int = 30,
+        redraws: int = 3,
     ) -> list[int]:
-        """Spawn up to ``count`` random objects on free floor; returns their ids.
+        """Spawn ``count`` random objects on free floor; returns their ids.
 
-        With ``near``, positions are drawn within ``max_distance`` of that point.
+        With ``near``, positions are drawn within ``max_distance`` of that point
+        first, then anywhere in the room. An object that finds no place (a sofa
+        in a full bathroom) is drawn again, up to ``redraws`` times, so small
+        rooms hold more small objects. One that never fits is left out, and
+        ``self.spawn_failures`` says which and why: callers compare the ids
+        they got with ``count``.
         """
         self._require_scene()
-        cells = np.argwhere(self.grid.free(with_movables=True))
-        centers = (cells + 0.5) * self.grid.cell
-        if near is not None:
-            centers = centers[np.linalg.norm(centers - np.asarray(near), axis=1) <= max_distance]
+        self.spawn_failures = []
         ids = []
         for _ in range(count):
-            category = categories[rng.integers(len(categories))]
-            variant = int(variants[rng.integers(len(variants))])
-            for _ in range(tries_per_object):
-                if not len(centers):
+            for _ in range(redraws + 1):
+                category = categories[rng.integers(len(categories))]
+                variant = int(variants[rng.integers(len(variants))])
+                oid, why = self._spawn_somewhere(category, variant, rng, near, max_distance, tries_per_object)
+                if oid is not None:
+                    ids.append(oid)
                     break
+            else:
+                self.spawn_failures.append(f"{category} v{variant}: {why}")
+        return ids
+
+    def _spawn_somewhere(self, category, variant, rng, near, max_distance, tries) -> tuple[int | None, str]:
+        """Try random free cells (near the point first, then the whole room); (id, "") or (None, why)."""
+        why = "no free floor cell"
+        for radius in (max_distance, np.inf) if near is not None and np.isfinite(max_distance) else (np.inf,):
+            centers = (np.argwhere(self.grid.free(with_movables=True)) + 0.5) * self.grid.cell
+            if near is not None:
+                centers = centers[np.linalg.norm(centers - np.asarray(near), axis=1) <= radius]
+            for _ in range(tries if len(centers) else 0):
                 x, y = centers[rng.integers(len(centers))] + rng.uniform(-0.5, 0.5, 2) * self.grid.cell
                 try:
-                    ids.append(
-                        self.spawn_object(category, variant, float(x), float(y), float(rng.uniform(0, 2 * np.pi)))
-                    )
-                    break
-                except ValueError:
-                    continue
-        return ids
+                    yaw = float(rng.uniform(0, 2 * np.pi))
+                    return self.spawn_object(category, variant, float(x), float(y), yaw), ""
+                except ValueError as err:
+                    where = f"within {radius:.1f} m" if np.isfinite(radius) else "in the room"
+                    why = f"{tries} places tried {where}; the last: {err}"
+        return None, why
 
     def place_agent(self, x: float, y: float, yaw: float = 0.0, horizon: float | None = None) -> AgentPose:
         """Put the agent on the cell containing (x, y); yaw snaps to 90 degrees, horizon to 30."""
@@ -438,7 +474,8 @@ class World:
         if anomalies:
             self._restore(snapshot)
             self.anomaly_count += 1
-            return False, "physics anomaly; push rolled back", target.id, anomalies, steps
+            message = "physics anomaly, push rolled back: " + "; ".join(map(str, anomalies))
+            return False, message, target.id, anomalies, steps
         moved = np.abs(self.object_poses() - poses_before).max(axis=1) > 1e-5
         self._update_object_cells([o for o, m in zip(self.objects, moved) if m])
         return True, "", target.id, (), steps
@@ -492,21 +529,48 @@ class World:
                 return False
         return True
 
-    def _anomalies(self, settled: bool) -> tuple[str, ...]:
+    def anomalies(self) -> tuple[Anomaly, ...]:
+        """What is physically implausible about the objects' current (resting) poses, if anything."""
+        self._require_scene()
+        self._objects_changed()  # poses may have been set from outside
+        return self._anomalies(settled=True)
+
+    def _anomalies(self, settled: bool) -> tuple[Anomaly, ...]:
         spec = self.scene.spec
-        margin = self.config.physics.escape_margin_m
+        p = self.config.physics
         found = []
         for obj, pose in zip(self.objects, self.object_poses()):
             name = f"object {obj.id} ({obj.category})"
             if not np.isfinite(pose).all():
-                found.append(f"{name}: pose is not finite")
-            elif pose[2] < -margin:
-                found.append(f"{name}: fell through the floor (z = {pose[2]:.2f} m)")
-            elif not spec.inside(pose[0], pose[1], margin):
-                found.append(f"{name}: left the room at ({pose[0]:.2f}, {pose[1]:.2f})")
+                found.append(Anomaly("not_finite", f"{name}: pose is not finite"))
+                continue
+            if not spec.inside(pose[0], pose[1], p.escape_margin_m):
+                found.append(Anomaly("left_room", f"{name}: left the room at ({pose[0]:.2f}, {pose[1]:.2f})"))
+            low = lowest_point(obj.spec.design, pose[:3], pose[3:])
+            if low < -p.floor_sink_m:
+                found.append(Anomaly("in_floor", f"{name}: {-low * 100:.1f} cm into the floor"))
+        found += self._interpenetrations()
         if not settled:
-            found.append(f"objects still moving after {self.config.physics.settle_max_s} s")
+            found.append(Anomaly("not_at_rest", f"objects still moving after {p.settle_max_s} s"))
         return tuple(found)
+
+    def _interpenetrations(self) -> list[Anomaly]:
+        """Movable objects overlapping another body (not the floor) deeper than ``physics.penetration_m``."""
+        c = self.client
+        self.object_poses()  # refreshes the cached bounds
+        fixed = [(b, aabb, f"static body {b}") for b, aabb in zip(self.scene.static_bodies[1:], self._static_aabbs)]
+        fixed.append((self._agent_body, pb.getAABB(self._agent_body, physicsClientId=c), "the agent"))
+        movable = [(o.body, aabb, f"object {o.id} ({o.category})") for o, aabb in zip(self.objects, self._aabbs)]
+        found = []
+        for k, (body, (lo, hi), name) in enumerate(movable):
+            for other, (olo, ohi), other_name in fixed + movable[k + 1 :]:
+                if np.any(np.asarray(hi) < olo) or np.any(np.asarray(ohi) < lo):
+                    continue  # bounds apart: nothing to ask pybullet
+                points = pb.getClosestPoints(body, other, 0.0, physicsClientId=c)
+                deepest = -min((pt[8] for pt in points), default=0.0)
+                if deepest > self.config.physics.penetration_m:
+                    found.append(Anomaly("interpenetration", f"{name} is {deepest * 100:.1f} cm inside {other_name}"))
+        return found
 
     def _update_object_cells(self, objects) -> None:
         """Recompute the grid cells blocked by each of these objects."""
@@ -553,21 +617,21 @@ class World:
 
 
 def _structure(spec: SceneSpec):
-    """Floor, ceiling, walls, the L-notch and furniture as (design, position, yaw)."""
+    """Floor, ceiling, walls, the L-notch and furniture as (design, position, yaw, texture name or None)."""
     w, d, t, h = spec.width, spec.depth, WALL_THICKNESS, WALL_HEIGHT
     white = (0.96, 0.96, 0.95, 1.0)
 
     def slab(size, rgba):
         return BodyDesign(parts=(Part(BOX, size, (0.0, 0.0, size[2] / 2), rgba),), friction=0.6)
 
-    yield slab((w + 2 * t, d + 2 * t, 0.1), spec.floor_rgba), (w / 2, d / 2, -0.1), 0.0
-    yield slab((w + 2 * t, d + 2 * t, 0.05), white), (w / 2, d / 2, h), 0.0
-    yield slab((w + 2 * t, t, h), spec.wall_rgba), (w / 2, -t / 2, 0.0), 0.0
-    yield slab((w + 2 * t, t, h), spec.wall_rgba), (w / 2, d + t / 2, 0.0), 0.0
-    yield slab((t, d, h), spec.wall_rgba), (-t / 2, d / 2, 0.0), 0.0
-    yield slab((t, d, h), spec.wall_rgba), (w + t / 2, d / 2, 0.0), 0.0
+    yield slab((w + 2 * t, d + 2 * t, 0.1), spec.floor_rgba), (w / 2, d / 2, -0.1), 0.0, "boards"
+    yield slab((w + 2 * t, d + 2 * t, 0.05), white), (w / 2, d / 2, h), 0.0, "plaster"
+    yield slab((w + 2 * t, t, h), spec.wall_rgba), (w / 2, -t / 2, 0.0), 0.0, "plaster"
+    yield slab((w + 2 * t, t, h), spec.wall_rgba), (w / 2, d + t / 2, 0.0), 0.0, "plaster"
+    yield slab((t, d, h), spec.wall_rgba), (-t / 2, d / 2, 0.0), 0.0, "plaster"
+    yield slab((t, d, h), spec.wall_rgba), (w + t / 2, d / 2, 0.0), 0.0, "plaster"
     if spec.notch is not None:
         x0, y0, x1, y1 = spec.notch
-        yield slab((x1 - x0, y1 - y0, h), spec.wall_rgba), ((x0 + x1) / 2, (y0 + y1) / 2, 0.0), 0.0
+        yield slab((x1 - x0, y1 - y0, h), spec.wall_rgba), ((x0 + x1) / 2, (y0 + y1) / 2, 0.0), 0.0, "plaster"
     for item in spec.furniture:
-        yield item.design, (item.x, item.y, 0.0), item.yaw
+        yield item.design, (item.x, item.y, 0.0), item.yaw, None

@@ -17,6 +17,7 @@ from data.errors import ShardError
 from data.parquet_io import ParquetShard, read_parquet_shard
 from data.readers import iter_dataset
 from data.validate import validate_dataset
+from sim.actions import Action
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["episodes_per_scene=2", "steps_per_episode=12", "episodes_per_shard=1", "resolution=32", "progress=false"]
@@ -72,25 +73,25 @@ def test_parquet_roundtrip_equals_the_simulator_output(tmp_path):
     cfg.camera.resolution = 40
     with World(cfg) as world:
         records = list(run_episode(world, "living_room_22", 0, 11, EpisodeConfig(steps=40)))
-    for encoding in ("raw", "png"):
-        with ParquetShardWriter(tmp_path / f"{encoding}.parquet", {}, encoding) as w:
-            for r in records:
-                w.write(r)
-        back = read_parquet_shard(tmp_path / f"{encoding}.parquet")
-        assert len(back) == len(records)
-        for a, b in zip(records, back):
-            for k in a:
-                if isinstance(a[k], np.ndarray):
-                    assert a[k].dtype == b[k].dtype, k
-                    np.testing.assert_array_equal(a[k], b[k])
-                else:
-                    assert a[k] == b[k], k
+    with ParquetShardWriter(tmp_path / "shard.parquet", {}) as w:
+        for r in records:
+            w.write(r)
+    back = read_parquet_shard(tmp_path / "shard.parquet")
+    assert len(back) == len(records)
+    for a, b in zip(records, back):
+        assert a.keys() == b.keys()
+        for k in a:
+            if isinstance(a[k], np.ndarray):
+                assert a[k].dtype == b[k].dtype, k
+                np.testing.assert_array_equal(a[k], b[k])
+            else:
+                assert a[k] == b[k], k
 
 
 def test_dataset_files_manifest_stats_and_card(dataset):
     manifest = json.loads((dataset / "manifest.json").read_text())
     assert manifest["rows"] == 48 and len(manifest["shards"]) == 4
-    assert manifest["config"]["scenes"] == "kitchen_02,bathroom_28" and manifest["schema_version"] == 1
+    assert manifest["config"]["scenes"] == "kitchen_02,bathroom_28" and manifest["schema_version"] == 2
     for shard in manifest["shards"]:
         assert shard["rows"] == 12 and set(shard["files"]) == {"parquet", "mcap"}
     stats = json.loads((dataset / "stats.json").read_text())
@@ -104,18 +105,28 @@ def test_dataset_files_manifest_stats_and_card(dataset):
 
 
 def test_parquet_reads_with_plain_pyarrow_and_no_project_code(dataset):
+    """The column types carry image shapes and the field metadata the action names."""
     code = f"""
-import sys, numpy as np, pyarrow.dataset as ds, pyarrow.parquet as pq
+import json, sys, numpy as np, pyarrow as pa, pyarrow.dataset as ds
 t = ds.dataset({str(dataset / "parquet")!r}, format="parquet").to_table()
-md = pq.read_schema(ds.dataset({str(dataset / "parquet")!r}).files[0]).metadata
-h, w = int(md[b"pushnav.image_height"]), int(md[b"pushnav.image_width"])
-rgb = np.frombuffer(t.column("rgb")[0].as_py(), np.uint8).reshape(h, w, 3)
+kind, shape = t.schema.field("rgb").type, []
+while pa.types.is_fixed_size_list(kind):
+    shape.append(kind.list_size)
+    kind = kind.value_type
+values = t.column("rgb").combine_chunks()
+while pa.types.is_fixed_size_list(values.type):
+    values = values.flatten()
+rgb = values.to_numpy().reshape(-1, *shape)
+names = json.loads(t.schema.field("action").metadata[b"pushnav.names"])
 assert not {{"sim", "data", "collect"}} & {{m.split(".")[0] for m in sys.modules}}
-print(t.num_rows, rgb.shape, len(t.column("pose_before")[0].as_py()[0]))
+print(t.num_rows, rgb.shape, kind, names[t.column("action")[0].as_py()], len(t.column("pose_before")[0].as_py()[0]))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd="/", timeout=60)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split()[0] == "48" and "(32, 32, 3)" in out.stdout and out.stdout.split()[-1] == "7"
+    rows, *rest = out.stdout.split()
+    first = next(iter_dataset(dataset, "parquet"))
+    assert rows == "48" and "(48, 32, 32, 3)" in out.stdout and "uint8" in out.stdout
+    assert rest[-2] == Action(first["action"]).name and rest[-1] == "7"
 
 
 def test_same_config_and_seed_give_the_same_rows_with_any_worker_count(tmp_path, dataset):

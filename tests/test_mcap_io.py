@@ -10,7 +10,9 @@ import data.mcap_io as mcap_io
 from collect.episode import EpisodeConfig, run_episode
 from data.errors import ShardError
 from data.mcap_io import McapShardWriter, iter_mcap_records, read_mcap_meta, read_mcap_shard, validate_mcap
-from data.schema import FIELD_NAMES
+from data.schema import FIELD_NAMES, SCHEMA_VERSION
+from sim.actions import Action
+from sim.catalog import CATEGORIES
 from sim.config import WorldConfig
 from sim.world import World
 
@@ -54,7 +56,7 @@ def matrix(t) -> np.ndarray:
 
 def test_roundtrip_is_exact(shard, records):
     meta, back = read_mcap_shard(shard)
-    assert meta == {**META, "schema_version": 1}
+    assert meta == {**META, "schema_version": SCHEMA_VERSION}
     assert len(back) == len(records)
     for want, got in zip(records, back):
         assert tuple(got) == FIELD_NAMES
@@ -138,6 +140,24 @@ def test_unknown_schema_version_is_refused(tmp_path, records, monkeypatch):
         read_mcap_shard(path)
 
 
+def test_a_version_1_shard_is_refused_saying_what_changed(tmp_path, records, monkeypatch):
+    monkeypatch.setattr(mcap_io, "SCHEMA_VERSION", 1)
+    path = write(tmp_path / "old.mcap", records[:2], {**META, "schema_version": 1})
+    monkeypatch.undo()
+    with pytest.raises(ShardError, match=r"old\.mcap: schema version 1 is retired \(intrinsics .*; re-collect"):
+        read_mcap_shard(path)
+
+
+def test_transition_messages_carry_action_and_category_names(shard, records):
+    import json
+
+    with open(shard, "rb") as f:
+        messages = [json.loads(m.data) for _, c, m in make_reader(f).iter_messages(topics=["/transition"])]
+    for message, record in zip(messages, records, strict=True):
+        assert message["action_name"] == Action(record["action"]).name
+        assert message["object_category_name"] == [CATEGORIES[c] for c in record["object_category"]]
+
+
 def test_missing_metadata_is_refused(tmp_path):
     path = tmp_path / "foreign.mcap"
     with open(path, "wb") as f:
@@ -163,7 +183,7 @@ def test_unpaired_messages_are_refused(tmp_path, records, monkeypatch):
 
 def test_validate_summarises(shard, records):
     summary = validate_mcap(shard)
-    assert summary["rows"] == len(records) and summary["schema_version"] == 1
+    assert summary["rows"] == len(records) and summary["schema_version"] == SCHEMA_VERSION
     assert set(summary["topics"].values()) == {len(records)} and len(summary["topics"]) == 7
 
 

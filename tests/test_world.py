@@ -234,7 +234,7 @@ def test_unsettled_push_is_rolled_back_and_reported(small_config):
         before = w.object_poses()
         r = w.step(Action.PushAhead)
         assert not r.success and r.pushed_object == oid
-        assert any("still moving" in a for a in r.anomalies)
+        assert [a.kind for a in r.anomalies] == ["not_at_rest"] and "still moving" in r.message
         np.testing.assert_allclose(r.object_poses, before, atol=1e-9)
         assert w.anomaly_count == 1
 
@@ -276,3 +276,53 @@ def test_a_resting_sleeping_object_moves_on_its_first_push(world):
     before = world.object_poses()[box - 1]
     r = world.step(Action.PushAhead)
     assert r.pushed_object == box and r.object_poses[box - 1, 0] - before[0] > 0.2
+
+
+def test_an_object_in_the_floor_or_inside_another_body_is_an_anomaly(world):
+    world.load_scene(room(width=5.0, depth=5.0))
+    world.place_agent(1.375, 2.375)
+    tomato = world.spawn_object("Tomato", 1, 2.5, 2.5)
+    box = world.spawn_object("Box", 1, 3.5, 3.5)
+    assert world.anomalies() == ()
+    c = world.client
+    pose = world.object_poses()
+    radius = world.objects[tomato - 1].spec.design.parts[0].size[0]
+    sunk = pose[tomato - 1, :3] - (0, 0, 0.008)  # its lowest point 8 mm under the floor
+    pb.resetBasePositionAndOrientation(world.objects[tomato - 1].body, sunk, pose[tomato - 1, 3:], physicsClientId=c)
+    assert [(a.kind, "Tomato" in a.text) for a in world.anomalies()] == [("in_floor", True)]
+    assert sunk[2] > -radius  # not "fell through": the old check (z < -5 cm) missed this
+    pb.resetBasePositionAndOrientation(
+        world.objects[tomato - 1].body, pose[tomato - 1, :3], pose[tomato - 1, 3:], physicsClientId=c
+    )
+    inside = pose[box - 1, :3] + (0.0, 0.0, 0.0)
+    inside[:2] = pose[tomato - 1, :2] + (0.05, 0.0)  # the box's centre 5 cm from the tomato's
+    pb.resetBasePositionAndOrientation(world.objects[box - 1].body, inside, pose[box - 1, 3:], physicsClientId=c)
+    found = world.anomalies()
+    assert [a.kind for a in found] == ["interpenetration"] and "object 1 (Tomato)" in found[0].text
+
+
+def test_a_collected_push_into_the_floor_and_another_object_is_rolled_back():
+    """kitchen_14-00001 of the default dataset (seed 0, 64 px): at step 3 a push drives a Bread
+    2.3 cm into the floor and 3.5 cm into another object. The push is undone, and the record says why."""
+    from collect.episode import EpisodeConfig, episode_seed, run_episode
+
+    config = WorldConfig()
+    config.camera.resolution = 64
+    with World(config) as w:
+        records = list(run_episode(w, "kitchen_14", 1, episode_seed(0, "kitchen_14", 1), EpisodeConfig(steps=4)))
+    record = records[3]
+    assert Action(record["action"]).is_push and not record["success"]
+    assert {"in_floor", "interpenetration"} <= set(record["anomalies"]), record["message"]
+    assert "push rolled back" in record["message"] and "Bread" in record["message"]
+    np.testing.assert_allclose(record["pose_after"], record["pose_before"], atol=1e-12)  # up to float rounding
+    assert not any(r["anomalies"] for r in records[:3])
+
+
+def test_spawning_gets_the_asked_count_or_says_why(world, rng):
+    world.load_scene(room(width=2.0, depth=2.0))
+    world.place_agent(0.375, 0.375)
+    ids = world.spawn_random_objects(4, rng, categories=("Apple", "Tomato"), near=(0.4, 0.4), max_distance=0.6)
+    assert len(ids) == 4 and world.spawn_failures == []
+    ids = world.spawn_random_objects(2, rng, categories=("Sofa",), tries_per_object=5, redraws=1)
+    assert ids == [] and len(world.spawn_failures) == 2 and "Sofa" in world.spawn_failures[0]
+    assert "not free floor" in world.spawn_failures[0]

@@ -29,5 +29,7 @@ physics:
   rest_linear_mps: 0.02
   rest_angular_rps: 0.1
   escape_margin_m: 0.05
+  floor_sink_m: 0.005      # lowest point below the floor that rolls a push back
+  penetration_m: 0.01      # interpenetration depth that rolls a push back
   sleeping: true
 grid_m: 0.25
