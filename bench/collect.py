@@ -6,8 +6,10 @@ In one run, for 64 and 224 px: the render-only rate (the same random walk's
 camera poses rendered with nothing else), the simulator-only rate (the same
 episodes stepped without recording), and the collector's transitions/s with
 workers=1 and workers=2 (format=parquet, and format=both for workers=1);
-then bytes per transition for Parquet (raw and png images) and MCAP, and
-DataLoader samples/s (2 workers, batch 32) for each Parquet encoding.
+then bytes per transition for Parquet and MCAP, DataLoader samples/s (2
+workers, batch 32) against the collection rate with 2 workers, and a plain
+pyarrow read of the same shards (every column, images flattened to numpy
+arrays of their typed shape) as the ceiling a loader can reach.
 Targets (issue 3): workers=1 >= 0.8 x render-only; workers=2 >= 1.7 x workers=1;
 DataLoader >= 5 x the collection rate.
 """
@@ -28,6 +30,9 @@ from pathlib import Path
 # would shadow the `collect` package; take the folder out.
 sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
+
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
 
 from collect.config import collect_config  # noqa: E402
 from collect.episode import run_episode  # noqa: E402
@@ -99,6 +104,23 @@ def loader_rate(out: Path, epochs: int = 3) -> float:
     return n / (time.perf_counter() - t)
 
 
+def plain_read_rate(out: Path, epochs: int = 3) -> float:
+    """Rows/s of pyarrow alone: read every column, images to numpy arrays of the shape their type carries."""
+    files = sorted((out / "parquet").glob("*.parquet"))
+    n, t = 0, time.perf_counter()
+    for _ in range(epochs):
+        for path in files:
+            table = pq.read_table(path)
+            for name in ("rgb", "depth", "segmentation"):
+                kind, shape, values = table.schema.field(name).type, [], table.column(name).combine_chunks()
+                while pa.types.is_fixed_size_list(kind):
+                    shape.append(kind.list_size)
+                    kind, values = kind.value_type, values.flatten()
+                values.to_numpy().reshape(-1, *shape)
+            n += table.num_rows
+    return n / (time.perf_counter() - t)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=24)
@@ -123,22 +145,17 @@ def main() -> None:
                 f"{res:>4} {render:>9.1f} {sim:>7.1f} {w1:>7.1f} {both:>10.1f} {w2:>7.1f} "
                 f"{w1 / render:>10.2f} {w1 / sim:>7.2f} {w2 / w1:>6.2f}"
             )
-            _, out_png = timed_collect(
-                config(tmp / f"png_{res}", res, episodes, args.steps, format="parquet", image_encoding="png")
-            )
-            sizes[res] = {**bytes_per_row(out_both), "parquet png": bytes_per_row(out_png)["parquet"]}
-            loaders[res] = {"raw": loader_rate(out1), "png": loader_rate(out_png), "collect w2": w2}
+            sizes[res] = bytes_per_row(out_both)
+            loaders[res] = {"loader": loader_rate(out1), "plain": plain_read_rate(out1), "collect w2": w2}
         print("\nbytes per transition")
         for res, s in sizes.items():
-            print(
-                f"{res:>4} px: parquet raw {s['parquet']:,.0f}  parquet png {s['parquet png']:,.0f}  "
-                f"mcap {s['mcap']:,.0f}"
-            )
+            print(f"{res:>4} px: parquet {s['parquet']:,.0f}  mcap {s['mcap']:,.0f}")
         print("\nDataLoader samples/s (2 workers, batch 32, row-group shuffle) against collection with 2 workers")
+        print("and against a plain pyarrow read and decode of the same shards")
         for res, r in loaders.items():
             print(
-                f"{res:>4} px: raw {r['raw']:,.0f} ({r['raw'] / r['collect w2']:.1f}x)  "
-                f"png {r['png']:,.0f} ({r['png'] / r['collect w2']:.1f}x)"
+                f"{res:>4} px: loader {r['loader']:,.0f} = {r['loader'] / r['collect w2']:.1f}x collection, "
+                f"{r['loader'] / r['plain']:.2f}x plain pyarrow ({r['plain']:,.0f}/s)"
             )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

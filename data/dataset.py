@@ -9,7 +9,6 @@ each group once per epoch instead of once per sample.
 
 from __future__ import annotations
 
-import json
 from collections import OrderedDict
 from pathlib import Path
 
@@ -20,25 +19,8 @@ from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, Sequent
 
 from data.errors import ShardError
 from data.parquet_io import ParquetShard, flat_values
+from data.readers import shard_files
 from data.schema import BY_NAME
-
-MANIFEST = "manifest.json"
-
-
-def dataset_shards(root: str | Path) -> list[Path]:
-    """The Parquet shards a finished dataset's manifest lists."""
-    root = Path(root)
-    manifest = root / MANIFEST
-    if not manifest.exists():
-        raise FileNotFoundError(
-            f"{root} is not a finished dataset (no {MANIFEST}); finish it by rerunning the collect command "
-            "that made it, or point at a directory made by `python -m collect`"
-        )
-    info = json.loads(manifest.read_text())
-    paths = [root / s["files"]["parquet"]["path"] for s in info["shards"] if "parquet" in s["files"]]
-    if not paths:
-        raise FileNotFoundError(f"{root} has no Parquet shards (collected with format=mcap); convert with data.convert")
-    return paths
 
 
 def record_to_sample(record: dict, max_objects: int) -> dict:
@@ -151,11 +133,21 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
     return out
 
 
+class EpochBatchSampler(BatchSampler):
+    """A BatchSampler that passes Lightning's ``set_epoch`` on to its sampler, so a
+    resumed run sees the same shuffle as an uninterrupted one."""
+
+    def set_epoch(self, epoch: int) -> None:
+        if hasattr(self.sampler, "set_epoch"):
+            self.sampler.set_epoch(epoch)
+
+
 def batch_loader(
     dataset: TransitionDataset, batch_size: int, num_workers: int = 0, sampler=None, persistent_workers: bool = False
 ) -> DataLoader:
     """A DataLoader that fetches whole batches from the dataset (one call per batch)."""
-    batches = BatchSampler(sampler if sampler is not None else SequentialSampler(dataset), batch_size, drop_last=False)
+    sampler = sampler if sampler is not None else SequentialSampler(dataset)
+    batches = EpochBatchSampler(sampler, batch_size, drop_last=False)
     return DataLoader(
         dataset,
         batch_size=None,
@@ -172,7 +164,7 @@ class TransitionDataset(Dataset):
         self.root = Path(root)
         self.split = split
         self.max_objects = max_objects
-        self.paths = dataset_shards(self.root)
+        self.paths = shard_files(self.root, "parquet")
         self._shards: dict[int, ParquetShard] = {}
         self._cache: OrderedDict = OrderedDict()
         self._cache_groups = cache_groups

@@ -33,10 +33,15 @@ _ARROW = {"str": pa.string(), "bool": pa.bool_(), "float32": pa.float32(), "floa
 _ARROW |= {k: getattr(pa, k)() for k in ("int8", "int16", "int32", "int64", "uint8", "uint16")}
 
 
-def _fixed(base: pa.DataType, shape) -> pa.DataType:
-    """Nested fixed-size lists of ``shape`` (outermost first); elements are never null."""
+def _fixed(base: pa.DataType, shape, nullable: bool = False) -> pa.DataType:
+    """Nested fixed-size lists of ``shape`` (outermost first).
+
+    Image and matrix elements are declared never null, which halves Parquet's
+    decoding work; per-object lists keep Arrow's default (nullable) so that they
+    equal the Hugging Face features' types and ``datasets`` takes our ``ClassLabel``s.
+    """
     for d in reversed(shape):
-        base = pa.list_(pa.field("element", base, nullable=False), d)
+        base = pa.list_(pa.field("element", base, nullable=nullable), d)
     return base
 
 
@@ -47,7 +52,7 @@ def arrow_type(field, height: int, width: int) -> pa.DataType:
     sizes = {"H": height, "W": width}
     if field.kind in ("image", "vector"):
         return _fixed(base, [sizes.get(d, d) for d in field.shape])
-    return pa.list_(pa.field("element", _fixed(base, field.shape[1:]), nullable=False))  # objects, list
+    return pa.list_(pa.field("element", _fixed(base, field.shape[1:], nullable=True)))  # objects, list
 
 
 def _hf_feature(field, height: int, width: int) -> dict:
