@@ -29,7 +29,6 @@ KEYS = (
     "resolution",
     "episodes_per_shard",
     "format",
-    "image_encoding",
     "workers",
     "shards",
     "seed",
@@ -65,7 +64,6 @@ def validate(config: dict) -> dict:
     the setting, its value and what is valid.
     """
     from collect.shard import FORMATS
-    from data.parquet_io import IMAGE_ENCODINGS
     from sim.scenes import resolve_scenes
 
     _known_keys(config, KEYS, "")
@@ -74,7 +72,6 @@ def validate(config: dict) -> dict:
     _whole(config, "resolution", MIN_RESOLUTION)
     _whole(config, "seed", None)
     _choice(config, "format", (*FORMATS, "both"))
-    _choice(config, "image_encoding", IMAGE_ENCODINGS)
     if not isinstance(config["progress"], bool):
         raise ValueError(f"progress={config['progress']!r}; valid: true, false")
     split = config["split"]

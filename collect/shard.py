@@ -73,7 +73,7 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
         tmp = {f: stack.enter_context(atomic_path(p)) for f, p in paths.items()}
         writers = {}
         if "parquet" in tmp:
-            writers["parquet"] = ParquetShardWriter(tmp["parquet"], meta, config["image_encoding"])
+            writers["parquet"] = ParquetShardWriter(tmp["parquet"], meta)
         if "mcap" in tmp:
             writers["mcap"] = McapShardWriter(tmp["mcap"], meta)
         try:

@@ -11,7 +11,6 @@ steps_per_episode: 50
 resolution: 64            # square images; the paper uses 224
 episodes_per_shard: 8     # the unit of work and of resume; bounds a shard to episodes_per_shard * steps_per_episode rows
 format: both              # parquet | mcap | both
-image_encoding: raw       # raw | png (Parquet images; see README for the measurements behind the default)
 workers: 1                # simulator processes on this machine (1 or more)
 shards: null              # "A:B" collects only shards A..B-1 (for Hydra launchers: -m shards=0:10,10:20)
                           # collectors sharing one out split its shards: each shard is collected once, under a lock

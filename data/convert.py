@@ -17,11 +17,11 @@ from collect.card import write_card
 from data.atomic import atomic_path, sha256_of, write_json_atomic
 from data.errors import ShardError
 from data.mcap_io import iter_mcap_records
-from data.parquet_io import IMAGE_ENCODINGS, ParquetShardWriter
+from data.parquet_io import ParquetShardWriter
 from data.readers import load_manifest
 
 
-def convert(root: str | Path, image_encoding: str = "raw", force: bool = False) -> int:
+def convert(root: str | Path, force: bool = False) -> int:
     """Returns the number of shards converted."""
     root = Path(root)
     manifest = load_manifest(root)
@@ -34,7 +34,7 @@ def convert(root: str | Path, image_encoding: str = "raw", force: bool = False) 
         src = root / shard["files"]["mcap"]["path"]
         dst = root / "parquet" / src.with_suffix(".parquet").name
         with atomic_path(dst) as tmp:
-            with ParquetShardWriter(tmp, {"shard": shard["index"], "converted_from": src.name}, image_encoding) as w:
+            with ParquetShardWriter(tmp, {"shard": shard["index"], "converted_from": src.name}) as w:
                 for record in iter_mcap_records(src):
                     w.write(record)
         if w.rows != shard["rows"]:
@@ -60,11 +60,10 @@ def convert(root: str | Path, image_encoding: str = "raw", force: bool = False) 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m data.convert", description=__doc__.split("\n\n")[0])
     parser.add_argument("dataset")
-    parser.add_argument("--image-encoding", choices=IMAGE_ENCODINGS, default="raw")
     parser.add_argument("--force", action="store_true", help="rewrite Parquet shards that exist already")
     args = parser.parse_args(argv)
     try:
-        n = convert(args.dataset, args.image_encoding, args.force)
+        n = convert(args.dataset, args.force)
     except (FileNotFoundError, ShardError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

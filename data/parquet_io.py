@@ -28,7 +28,6 @@ from data.errors import ShardError
 from data.schema import FIELDS, SCHEMA_VERSION, SchemaError, check_version
 
 ROW_GROUP_ROWS = 32  # small groups: the Dataset decodes one group at a time
-IMAGE_ENCODINGS = ("raw",)  # typed arrays only since schema version 2 (png blobs could not carry their shape)
 _ARROW = {"str": pa.string(), "bool": pa.bool_(), "float32": pa.float32(), "float64": pa.float64()}
 _ARROW |= {k: getattr(pa, k)() for k in ("int8", "int16", "int32", "int64", "uint8", "uint16")}
 
@@ -117,9 +116,7 @@ def flat_values(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
 class ParquetShardWriter:
     """Append records; row groups of ROW_GROUP_ROWS; ``close()`` finishes the file."""
 
-    def __init__(self, path: str | Path, meta: dict, image_encoding: str = "raw"):
-        if image_encoding not in IMAGE_ENCODINGS:
-            raise ValueError(f"image_encoding={image_encoding!r}; valid: {', '.join(IMAGE_ENCODINGS)}")
+    def __init__(self, path: str | Path, meta: dict):
         self.path = Path(path)
         self.meta = {"schema_version": SCHEMA_VERSION, **meta}
         self._pending: list[dict] = []

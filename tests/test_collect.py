@@ -244,3 +244,19 @@ def test_batched_fetch_equals_sample_by_sample_decoding(dataset):
             assert batch[k].dtype == v.dtype and torch.equal(batch[k], v), k
         else:
             assert batch[k] == v, k
+
+
+def test_convert_adds_parquet_shards_equal_to_the_mcap_ones(tmp_path):
+    from data.convert import main as convert_main
+
+    out = collect(small(tmp_path, "mcap_only", extra=["format=mcap", "episodes_per_scene=1"]))
+    assert not (out / "parquet").exists()
+    assert convert_main([str(out)]) == 0
+    assert validate_dataset(out)[0] == []
+    for a, b in zip(iter_dataset(out, "mcap"), iter_dataset(out, "parquet"), strict=True):
+        for k in a:
+            if isinstance(a[k], np.ndarray):
+                assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), k
+            else:
+                assert a[k] == b[k], k
+    assert convert_main([str(out)]) == 0  # nothing left to convert: a no-op

@@ -12,7 +12,6 @@ from collect.__main__ import run
 from collect.config import collect_config
 from collect.run import collect
 from data.mcap_io import McapShardWriter
-from data.parquet_io import IMAGE_ENCODINGS
 from data.validate import validate_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,7 +43,6 @@ BAD = [
     (["steps_per_episode=0"], "steps_per_episode=0 is too small; use 1 or more"),
     (["workers=0"], "workers=0 is too small; use 1 or more"),
     (["workers=-3"], "workers=-3 is too small; use 1 or more"),
-    (["image_encoding=jpeg"], f"image_encoding='jpeg'; valid: {', '.join(IMAGE_ENCODINGS)}"),
     (["format=csv"], "format='csv'; valid: parquet, mcap, both"),
     (
         ["episode.objects_min=9", "episode.objects_max=2"],
@@ -104,14 +102,14 @@ def test_the_real_command_prints_one_line_and_no_traceback(tmp_path):
 
 def test_a_corrected_typo_collects_into_the_same_directory(tmp_path):
     out = tmp_path / "ds"
-    with pytest.raises(ValueError, match="image_encoding='jpeg'"):
-        collect_config(["scenes=kitchen_02", *TINY, f"out={out}", "image_encoding=jpeg"])
+    with pytest.raises(ValueError, match="format='jpeg'"):
+        collect_config(["scenes=kitchen_02", *TINY, f"out={out}", "format=jpeg"])
     config = collect_config(["scenes=kitchen_02", *TINY, f"out={out}"])
-    config["image_encoding"] = "jpeg"  # collect() validates a hand-made dict too
-    with pytest.raises(ValueError, match="image_encoding='jpeg'"):
+    config["format"] = "jpeg"  # collect() validates a hand-made dict too
+    with pytest.raises(ValueError, match="format='jpeg'"):
         collect(config)
     assert not out.exists()
-    config["image_encoding"] = "raw"
+    config["format"] = "both"
     collect(config)
     assert validate_dataset(out)[0] == []
 
