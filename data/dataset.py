@@ -15,7 +15,7 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler
+from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler, get_worker_info
 
 from data.errors import ShardError
 from data.parquet_io import ParquetShard, flat_values
@@ -42,7 +42,7 @@ def record_to_sample(record: dict, max_objects: int) -> dict:
     return {
         "rgb": torch.from_numpy(np.ascontiguousarray(record["rgb"].transpose(2, 0, 1))),  # uint8 3xHxW
         "depth": torch.from_numpy(np.array(record["depth"]))[None],  # float32 1xHxW, metres
-        "segmentation": torch.from_numpy(record["segmentation"].astype(np.int64)),  # HxW object ids
+        "segmentation": torch.from_numpy(record["segmentation"].astype(np.int16)),  # HxW object ids (<= max_objects)
         "action": torch.tensor(record["action"], dtype=torch.int64),
         "success": torch.tensor(record["success"]),
         "pushed_index": torch.tensor(pushed_index),  # row of the pushed object, -1 if none
@@ -74,7 +74,8 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
     objects padded by index arithmetic): decoding costs a fraction of doing
     it sample by sample, which matters on a 2-core machine.
     """
-    table = shard.read_table(g)
+    # in a DataLoader worker, the other workers have the other cores: decode on this one only
+    table = shard.read_table(g, use_threads=get_worker_info() is None)
     n, h, w = table.num_rows, shard.height, shard.width
 
     def col(name):
@@ -107,7 +108,7 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
     out = {
         "rgb": images("rgb").transpose(0, 3, 1, 2),
         "depth": images("depth")[:, None],
-        "segmentation": images("segmentation").astype(np.int64),
+        "segmentation": images("segmentation").astype(np.int16),  # ids <= max_objects: a quarter of int64 to ship
         "action": col("action").to_numpy().astype(np.int64),
         "success": col("success").to_numpy(zero_copy_only=False),
         "pushed_index": pushed_index,
@@ -142,16 +143,35 @@ class EpochBatchSampler(BatchSampler):
             self.sampler.set_epoch(epoch)
 
 
+def _as_numpy(batch: dict) -> dict:
+    return {k: v.numpy() if torch.is_tensor(v) else v for k, v in batch.items()}
+
+
+class BatchLoader(DataLoader):
+    """A DataLoader whose workers send each batch as numpy arrays, one pickle
+    through their pipe, and whose main process wraps them as tensors (no copy).
+
+    torch's default sends every tensor through a shared-memory file of its own:
+    with the ~20 tensors of a batch that capped loading at about 1,400 rows/s
+    at 64 px on 2 cores, below what two workers decode.
+    """
+
+    def __iter__(self):
+        for batch in super().__iter__():
+            yield {k: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for k, v in batch.items()}
+
+
 def batch_loader(
     dataset: TransitionDataset, batch_size: int, num_workers: int = 0, sampler=None, persistent_workers: bool = False
 ) -> DataLoader:
     """A DataLoader that fetches whole batches from the dataset (one call per batch)."""
     sampler = sampler if sampler is not None else SequentialSampler(dataset)
     batches = EpochBatchSampler(sampler, batch_size, drop_last=False)
-    return DataLoader(
+    return BatchLoader(
         dataset,
         batch_size=None,
         sampler=batches,
+        collate_fn=_as_numpy,
         num_workers=num_workers,
         persistent_workers=persistent_workers and num_workers > 0,
     )

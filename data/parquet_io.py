@@ -35,9 +35,10 @@ _ARROW |= {k: getattr(pa, k)() for k in ("int8", "int16", "int32", "int64", "uin
 def _fixed(base: pa.DataType, shape, nullable: bool = False) -> pa.DataType:
     """Nested fixed-size lists of ``shape`` (outermost first).
 
-    Image and matrix elements are declared never null, which halves Parquet's
-    decoding work; per-object lists keep Arrow's default (nullable) so that they
-    equal the Hugging Face features' types and ``datasets`` takes our ``ClassLabel``s.
+    Images and matrices are declared never null at every level, which halves
+    Parquet's decoding work (no definition levels); the other columns keep
+    Arrow's default (nullable) so that their types equal those of the Hugging
+    Face features and ``datasets`` takes our ``ClassLabel``s.
     """
     for d in reversed(shape):
         base = pa.list_(pa.field("element", base, nullable=nullable), d)
@@ -74,10 +75,16 @@ def arrow_schema(height: int, width: int, metadata: dict | None = None) -> pa.Sc
     fields = []
     for f in FIELDS:
         meta = {"pushnav.doc": f.doc} | ({"pushnav.names": json.dumps(list(f.names))} if f.names else {})
-        fields.append(pa.field(f.name, arrow_type(f, height, width), nullable=True, metadata=meta))
+        array = f.kind in ("image", "vector")
+        fields.append(pa.field(f.name, arrow_type(f, height, width), nullable=not array, metadata=meta))
     features = {f.name: _hf_feature(f, height, width) for f in FIELDS}
     kv = {"huggingface": json.dumps({"info": {"features": features}})} | (metadata or {})
     return pa.schema(fields, metadata=kv)
+
+
+def _leaf_path(field) -> str:
+    """The Parquet column path of an image's values, e.g. ``depth.list.element.list.element``."""
+    return ".".join([field.name] + ["list.element"] * len(field.shape))
 
 
 def _column(field, values: list, type_: pa.DataType) -> pa.Array:
@@ -141,6 +148,9 @@ class ParquetShardWriter:
                 compression_level=3,
                 write_page_checksum=True,
                 use_dictionary=["episode_id", "scene", "room_type", "split", "message"],
+                # Parquet stores uint8/uint16 as 32-bit integers: splitting their bytes into
+                # streams lets zstd drop the zero high bytes (and groups float exponents).
+                column_encoding={_leaf_path(f): "BYTE_STREAM_SPLIT" for f in FIELDS if f.kind == "image"},
                 write_statistics=["episode_id", "episode", "step", "scene", "split", "action"],
             )
         self._pending.append(record)
@@ -198,13 +208,13 @@ class ParquetShard:
         self.num_row_groups = self._file.num_row_groups
         self.row_group_sizes = [self._file.metadata.row_group(i).num_rows for i in range(self.num_row_groups)]
 
-    def read_table(self, row_group: int | None = None, columns=None) -> pa.Table:
+    def read_table(self, row_group: int | None = None, columns=None, use_threads: bool = True) -> pa.Table:
         if row_group is not None and not 0 <= row_group < self.num_row_groups:
             raise IndexError(f"{self.path}: row group {row_group} of {self.num_row_groups}")
         try:
             if row_group is None:
-                return self._file.read(columns=columns)
-            return self._file.read_row_group(row_group, columns=columns)
+                return self._file.read(columns=columns, use_threads=use_threads)
+            return self._file.read_row_group(row_group, columns=columns, use_threads=use_threads)
         except (OSError, pa.ArrowException) as err:
             raise ShardError(self.path, f"corrupt data ({err})") from None
 

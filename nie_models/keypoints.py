@@ -61,6 +61,7 @@ def corner_pixels(
 def _slot_map(segmentation: torch.Tensor, object_id: torch.Tensor, include: torch.Tensor) -> torch.Tensor:
     """(B, H, W) long: the slot (0..M-1) of the included object seen at each pixel, -1 elsewhere."""
     b, m = object_id.shape
+    segmentation = segmentation.long()  # loaders ship it as int16; gather needs int64
     ids = torch.cat([segmentation.flatten(), object_id.flatten(), object_id.new_zeros(1)])
     size = int(ids.max()) + 2
     # excluded and padded slots write into a dump column (size - 1) that no pixel reads
