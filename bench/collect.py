@@ -98,7 +98,8 @@ def loader_rate(out: Path, epochs: int = 3) -> float:
     loader = dm.train_dataloader()
     next(iter(loader))  # start the workers
     n, t = 0, time.perf_counter()
-    for _ in range(epochs):
+    for epoch in range(epochs):
+        loader.sampler.set_epoch(epoch)  # as Lightning does: a new shuffle each epoch
         for batch in loader:
             n += len(batch["action"])
     return n / (time.perf_counter() - t)

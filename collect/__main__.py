@@ -84,20 +84,7 @@ def _hydra_message(err: Exception) -> str:
     return " ".join(line if line.endswith(":") else line + ";" for line in lines).rstrip(";")
 
 
-def _import_pybullet_quietly() -> None:
-    """pybullet prints its build time on stderr when imported; stderr is for errors."""
-    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 2)
-    try:
-        import pybullet  # noqa: F401
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
-
-
 def run() -> None:
-    _import_pybullet_quietly()
     # Hydra prints its own errors over several lines and exits 1; told to raise
     # them instead, it lets us say them in one line (unless the user asked for them).
     wants_trace = os.environ.get("HYDRA_FULL_ERROR") == "1"

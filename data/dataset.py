@@ -106,7 +106,7 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
     hit = (object_id == pushed[:, None]) & mask & (pushed[:, None] >= 0)
     pushed_index = np.where(hit.any(1), hit.argmax(1), -1)
     out = {
-        "rgb": images("rgb").transpose(0, 3, 1, 2),
+        "rgb": np.ascontiguousarray(images("rgb").transpose(0, 3, 1, 2)),  # once per group, not per batch
         "depth": images("depth")[:, None],
         "segmentation": images("segmentation").astype(np.int16),  # ids <= max_objects: a quarter of int64 to ship
         "action": col("action").to_numpy().astype(np.int64),
@@ -135,25 +135,49 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
 
 
 class EpochBatchSampler(BatchSampler):
-    """A BatchSampler that passes Lightning's ``set_epoch`` on to its sampler, so a
-    resumed run sees the same shuffle as an uninterrupted one."""
+    """Batches of a sampler, in an order that suits ``workers`` DataLoader workers.
+
+    A DataLoader hands batch j to worker j % workers. Consecutive batches share
+    row groups (a batch may end inside one), so dealt out round-robin every
+    worker would decode most groups. Instead the epoch's batches are cut into
+    ``workers`` runs and interleaved: each worker gets one run, in order, and
+    decodes each of its groups once. Lightning's ``set_epoch`` is passed on to
+    the sampler, so a resumed run sees the same shuffle as an uninterrupted one.
+    """
+
+    def __init__(self, sampler, batch_size: int, drop_last: bool = False, workers: int = 0):
+        super().__init__(sampler, batch_size, drop_last)
+        self.workers = workers
 
     def set_epoch(self, epoch: int) -> None:
         if hasattr(self.sampler, "set_epoch"):
             self.sampler.set_epoch(epoch)
 
+    def __iter__(self):
+        batches = list(super().__iter__())
+        if self.workers < 2:
+            return iter(batches)
+        runs = np.array_split(np.arange(len(batches)), self.workers)
+        order = [run[i] for i in range(len(runs[0])) for run in runs if i < len(run)]
+        return iter([batches[k] for k in order])
 
-def _as_numpy(batch: dict) -> dict:
-    return {k: v.numpy() if torch.is_tensor(v) else v for k, v in batch.items()}
+
+IMAGES = ("rgb", "depth", "segmentation")
+
+
+def _small_as_numpy(batch: dict) -> dict:
+    return {k: v if k in IMAGES or not torch.is_tensor(v) else v.numpy() for k, v in batch.items()}
 
 
 class BatchLoader(DataLoader):
-    """A DataLoader whose workers send each batch as numpy arrays, one pickle
-    through their pipe, and whose main process wraps them as tensors (no copy).
+    """A DataLoader whose workers send the images of a batch as tensors (in
+    shared memory, not copied) and its ~20 small arrays as numpy, in the one
+    pickle of the batch; the main process wraps those as tensors (no copy).
 
-    torch's default sends every tensor through a shared-memory file of its own:
-    with the ~20 tensors of a batch that capped loading at about 1,400 rows/s
-    at 64 px on 2 cores, below what two workers decode.
+    torch's default sends every tensor through a shared-memory file of its own,
+    which at about 1 ms each capped loading at about 1,400 rows/s at 64 px on
+    2 cores, below what two workers decode; sending everything through the
+    pipe instead copies megabytes per batch at 224 px.
     """
 
     def __iter__(self):
@@ -166,12 +190,12 @@ def batch_loader(
 ) -> DataLoader:
     """A DataLoader that fetches whole batches from the dataset (one call per batch)."""
     sampler = sampler if sampler is not None else SequentialSampler(dataset)
-    batches = EpochBatchSampler(sampler, batch_size, drop_last=False)
+    batches = EpochBatchSampler(sampler, batch_size, drop_last=False, workers=num_workers)
     return BatchLoader(
         dataset,
         batch_size=None,
         sampler=batches,
-        collate_fn=_as_numpy,
+        collate_fn=_small_as_numpy,
         num_workers=num_workers,
         persistent_workers=persistent_workers and num_workers > 0,
     )
@@ -239,23 +263,24 @@ class TransitionDataset(Dataset):
         return {k: v[0] for k, v in batch.items()}
 
     def _batch(self, indices: list[int]) -> dict:
-        """The samples at ``indices`` as one batch, rows gathered from cached row groups."""
-        parts, order = {}, []
-        for k in indices:
+        """The samples at ``indices`` as one batch, rows gathered from cached row groups.
+
+        Each array is written once, straight into its place in the batch: at
+        224 px a batch holds 14 MB of images, and every extra copy shows.
+        """
+        parts: dict[tuple[int, int], tuple[list, list]] = {}  # row group -> (places in the batch, rows in it)
+        for place, k in enumerate(indices):
             s, g, r = (int(v) for v in self.index[k])
-            parts.setdefault((s, g), []).append(r)
-            order.append((s, g, len(parts[(s, g)]) - 1))
-        gathered = {key: {n: a[rows] for n, a in self._group(*key).items()} for key, rows in parts.items()}
-        # rows come out grouped by row group; put them back in the order asked for
-        starts, total = {}, 0
-        for key, rows in parts.items():
-            starts[key] = total
-            total += len(rows)
-        perm = np.array([starts[(s, g)] + j for s, g, j in order])
+            places, rows = parts.setdefault((s, g), ([], []))
+            places.append(place)
+            rows.append(r)
+        groups = {key: self._group(*key) for key in parts}
         batch = {}
-        for name in gathered[next(iter(gathered))]:
-            joined = np.concatenate([gathered[key][name] for key in parts])[perm]
-            batch[name] = joined.tolist() if joined.dtype == object else torch.from_numpy(np.ascontiguousarray(joined))
+        for name, first in groups[next(iter(parts))].items():
+            out = np.empty((len(indices), *first.shape[1:]), dtype=first.dtype)
+            for key, (places, rows) in parts.items():
+                out[places] = groups[key][name][rows]
+            batch[name] = out.tolist() if out.dtype == object else torch.from_numpy(out)
         return batch
 
     def __getstate__(self):
@@ -268,8 +293,10 @@ class TransitionDataset(Dataset):
 class RowGroupShuffleSampler(Sampler[int]):
     """Random order that keeps the rows of one row group together.
 
-    Groups come in random order; rows within a group are shuffled. Call
-    ``set_epoch`` (the DataModule's loaders do through Lightning) for a new order.
+    Groups come in random order; rows within a group are shuffled. The order is
+    a function of the seed and the epoch only (a DataLoader with workers asks
+    for it twice); call ``set_epoch`` for a new one, as Lightning does each
+    epoch, like torch's DistributedSampler.
     """
 
     def __init__(self, dataset: TransitionDataset, seed: int = 0):
@@ -290,7 +317,6 @@ class RowGroupShuffleSampler(Sampler[int]):
         for key in rng.permutation(np.unique(groups)):
             rows = np.flatnonzero(groups == key)
             order += rng.permutation(rows).tolist()
-        self.epoch += 1
         return iter(order)
 
 

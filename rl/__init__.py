@@ -7,27 +7,7 @@ first). The env module itself is imported only when an env is made; see
 :mod:`rl.env` for the keyword arguments.
 """
 
-import os
-import sys
-
 import gymnasium as gym
-
-
-def _import_pybullet_quietly() -> None:
-    """pybullet prints its build time on stderr when imported: keep stderr for the one-line errors."""
-    if "pybullet" in sys.modules:
-        return
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            import pybullet  # noqa: F401
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
-_import_pybullet_quietly()
 
 ENV_IDS = {"obsnav": "pushnav/ObsNav-v0", "objplace": "pushnav/ObjPlace-v0"}
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from torch.utils.data import BatchSampler
 
 from collect.config import collect_config
 from collect.run import ConfigMismatch, collect
@@ -246,6 +247,21 @@ def test_batched_fetch_equals_sample_by_sample_decoding(dataset):
             assert batch[k] == v, k
 
 
+def test_two_worker_loader_gives_every_sample_once_and_each_worker_a_run_of_batches(dataset):
+    from data.dataset import EpochBatchSampler, RowGroupShuffleSampler, batch_loader
+
+    ds = TransitionDataset(dataset)
+    order = list(EpochBatchSampler(RowGroupShuffleSampler(ds, seed=3), 5, workers=2))
+    assert sorted(i for b in order for i in b) == list(range(len(ds)))
+    plain = list(BatchSampler(RowGroupShuffleSampler(ds, seed=3), 5, drop_last=False))
+    runs = [order[0::2], order[1::2]]  # what workers 0 and 1 are dealt
+    assert runs[0] + runs[1] == plain  # each a contiguous run of the shuffled epoch
+    loader = batch_loader(ds, 5, num_workers=2, sampler=RowGroupShuffleSampler(ds, seed=3))
+    steps = [int(s) for b in loader for s in b["step"]]
+    assert steps == [ds.record(i)["step"] for b in order for i in b]
+    assert isinstance(next(iter(loader))["rgb"], torch.Tensor)
+
+
 def test_convert_adds_parquet_shards_equal_to_the_mcap_ones(tmp_path):
     from data.convert import main as convert_main
 
@@ -260,3 +276,16 @@ def test_convert_adds_parquet_shards_equal_to_the_mcap_ones(tmp_path):
             else:
                 assert a[k] == b[k], k
     assert convert_main([str(out)]) == 0  # nothing left to convert: a no-op
+
+
+def test_a_version_1_parquet_shard_is_refused_saying_what_changed(dataset, tmp_path, monkeypatch):
+    import data.parquet_io as parquet_io
+
+    records = list(ParquetShard(next((dataset / "parquet").glob("*.parquet"))))[:3]
+    monkeypatch.setattr(parquet_io, "SCHEMA_VERSION", 1)
+    with parquet_io.ParquetShardWriter(tmp_path / "old.parquet", {}) as w:
+        for r in records:
+            w.write(r)
+    monkeypatch.undo()
+    with pytest.raises(ShardError, match=r"old\.parquet: schema version 1 is retired \(intrinsics .*re-collect"):
+        ParquetShard(tmp_path / "old.parquet")
