@@ -40,9 +40,9 @@ def _grain(name: str) -> np.ndarray:
 
 def plaster() -> np.ndarray:
     return (
-        0.5 * _smooth_noise("plaster-coarse", 6, 0, 1)
-        + 0.2 * _smooth_noise("plaster-fine", 32, 0, 1)
-        + 0.3 * _grain("plaster-grain")
+        0.6 * _smooth_noise("plaster-coarse", 6, 0, 1)
+        + 0.25 * _smooth_noise("plaster-fine", 32, 0, 1)
+        + 0.15 * _grain("plaster-grain")
     )
 
 
@@ -50,7 +50,7 @@ def boards() -> np.ndarray:
     """Floor boards: bands of slightly different tone with a fine grain along them."""
     rng = stable_rng("texture", TEXTURE_VERSION, "boards")
     bands = np.repeat(rng.random(8), SIZE // 8)[:, None]
-    return 0.5 * bands + 0.25 * _smooth_noise("boards-fine", 48, 0, 1) + 0.25 * _grain("boards-grain")
+    return 0.6 * bands + 0.4 * _smooth_noise("boards-fine", 48, 0, 1)
 
 
 PATTERNS = {"plaster": plaster, "boards": boards}
