@@ -1,25 +1,16 @@
-"""The collect config: Hydra resolvers it uses, validation, and composing it outside the CLI."""
+"""The collect config: validation, and composing it outside the CLI."""
 
 from __future__ import annotations
 
 import math
 import os
-import re
 from pathlib import Path
 
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from sim.config import compose, world_config_from
-
-
-def _slug(text) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "+", str(text)).strip("+")
-
-
-OmegaConf.register_new_resolver("slug", _slug, replace=True)
-OmegaConf.register_new_resolver("basename", lambda p: __import__("pathlib").Path(str(p)).name, replace=True)
-OmegaConf.register_new_resolver("split_suffix", lambda s: f"_{s}" if s else "", replace=True)
+from cli import compose
+from sim.config import world_config_from
 
 KEYS = (
     "scenes",

@@ -28,9 +28,10 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import collect.config  # noqa: F401  (resolvers)
+from cli import CONF_DIR
 from data.atomic import write_json_atomic, write_text_atomic
 from rl.tasks import EPISODES_VERSION, TASKS, EpisodeSpec, GenerationConfig, episode_id, generate_episode
-from sim.config import CONF_DIR, WorldConfig
+from sim.config import WorldConfig
 from sim.scenes import resolve_scenes
 from sim.seeding import stable_rng
 from sim.world import World

@@ -21,6 +21,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.distributions import Categorical
 
+from cli import CONF_DIR
 from data.atomic import atomic_path
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
@@ -29,7 +30,6 @@ from rl.episodes import load_episodes
 from rl.ppo import to_tensors
 from rl.tasks import TASKS
 from rl.train import make_policy, model_name
-from sim.config import CONF_DIR
 from sim.show import top_down
 
 SCALE = 60.0  # pixels per metre in the top-down map

@@ -40,6 +40,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch.distributions import Categorical
 from tqdm import tqdm
 
+from cli import CONF_DIR
 from nie_models import zoo
 from nie_models.checkpoint import load_nie
 from nie_models.policy import ActorCritic
@@ -47,7 +48,6 @@ from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
 from rl.ppo import PPOConfig, Rollout, to_tensors, update
 from rl.tasks import TASKS
-from sim.config import CONF_DIR
 
 VECTORS = ("sync", "async")
 CHECKPOINT_EVERY_S = 60.0  # for configs made without conf/rl_train.yaml (bench/rl.py)

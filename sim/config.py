@@ -1,8 +1,8 @@
 """Configuration of the world: one dataclass tree, mirrored by ``conf/world/``.
 
 Hydra configs are validated against these dataclasses (see
-:func:`sim.hydra_utils.world_config_from`), so a misspelt key is an error that
-names the valid keys rather than a silently ignored setting.
+:func:`world_config_from`), so a misspelt key is an error that names the valid
+keys rather than a silently ignored setting.
 """
 
 from __future__ import annotations
@@ -90,9 +90,6 @@ class WorldConfig:
         return self
 
 
-CONF_DIR = __import__("pathlib").Path(__file__).resolve().parents[1] / "conf"
-
-
 def world_config_from(node) -> WorldConfig:
     """A validated WorldConfig from a Hydra/OmegaConf node or a plain dict.
 
@@ -113,12 +110,3 @@ def world_config_from(node) -> WorldConfig:
             f"unknown world setting {err.full_key!r}; valid keys here: {', '.join(valid.keys())}"
         ) from None
     return OmegaConf.to_object(merged).validate()
-
-
-def compose(config_name: str, overrides: list[str] = ()):
-    """Compose a config from ``conf/`` with Hydra overrides, outside ``@hydra.main``."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return hydra_compose(config_name=config_name, overrides=list(overrides))

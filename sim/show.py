@@ -16,7 +16,8 @@ import cv2
 import numpy as np
 import pybullet as pb
 
-from sim.config import compose, world_config_from
+from cli import compose
+from sim.config import world_config_from
 from sim.world import World
 
 PANEL = 320

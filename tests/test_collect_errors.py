@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from collect.__main__ import run
+from collect.__main__ import main as run
 from collect.config import collect_config
 from collect.run import collect
 from data.mcap_io import McapShardWriter
@@ -72,7 +72,8 @@ def test_bad_settings_are_one_line_before_anything_is_written(tmp_path, cli, arg
 
 def test_hydra_errors_are_one_line_too(tmp_path, cli):
     code, err = cli("episodes_per_scenes=3", f"out={tmp_path / 'ds'}")
-    assert code == 2 and err.startswith("error: unknown setting episodes_per_scenes; valid settings here: scenes,")
+    assert code == 2 and err.startswith("error: unknown setting episodes_per_scenes; valid settings here: world, scenes,")
+    assert "episodes_per_scene," in err
     assert len(err.splitlines()) == 1
     code, err = cli("world=nope", f"out={tmp_path / 'ds'}")
     assert code == 2

@@ -2,7 +2,8 @@ from dataclasses import asdict
 
 from omegaconf import OmegaConf
 
-from sim.config import CONF_DIR, WorldConfig, compose, world_config_from
+from cli import CONF_DIR, compose
+from sim.config import WorldConfig, world_config_from
 
 
 def test_world_yaml_mirrors_the_dataclass_defaults():

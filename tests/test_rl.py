@@ -304,9 +304,9 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
 def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys):
     from omegaconf import OmegaConf
 
+    from cli import compose
     from rl.episodes import write
     from rl.train import train
-    from sim.config import compose
 
     write(tmp_path / "eps", "train", obsnav_episodes, {})
     base = [

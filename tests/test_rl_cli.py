@@ -10,11 +10,12 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from cli import compose
 from rl import eval as rl_eval
 from rl import train as rl_train
 from rl.episodes import load_episodes, write
 from rl.tasks import GenerationConfig, generate_objplace
-from sim.config import WorldConfig, compose
+from sim.config import WorldConfig
 from sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]

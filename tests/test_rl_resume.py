@@ -8,10 +8,11 @@ import torch
 from omegaconf import OmegaConf
 
 import rl.train
+from cli import compose
 from rl.episodes import write
 from rl.tasks import GenerationConfig, generate_objplace
 from rl.train import METRICS_COLUMNS, open_metrics, train
-from sim.config import WorldConfig, compose
+from sim.config import WorldConfig
 from sim.world import World
 
 RES = 40

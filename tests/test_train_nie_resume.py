@@ -12,9 +12,9 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import train_nie.__main__ as cli
+from cli import CONF_DIR
 from collect.config import collect_config
 from collect.run import collect
-from sim.config import CONF_DIR
 from train_nie.plots import loss_curves
 from train_nie.resume import AtomicCheckpointIO, CheckpointError
 

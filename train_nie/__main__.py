@@ -24,10 +24,10 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
 import collect.config  # noqa: F401  (registers the ${basename:...} resolver used in conf/train_nie.yaml)
+from cli import CONF_DIR
 from data.atomic import remove_stale_temporaries
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
-from sim.config import CONF_DIR
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
 from train_nie.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint

@@ -23,9 +23,9 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from cli import CONF_DIR
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.nie import nie_loss
-from sim.config import CONF_DIR
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
 
 PREDICTORS = ("nie", "static", "egomotion")

@@ -1,0 +1,123 @@
+"""One way in for every command: Hydra composition, the shared resolvers, one-line errors.
+
+Every entry point (``python -m collect``, ``rl.train``, ``train_nie``, ...) goes
+through :func:`hydra_command` or :func:`run_main`, so a bad input always ends
+the same way: one line on stderr starting with ``error:``, exit status 2.
+Hydra's own errors (an unknown key, override syntax, a missing config group
+option) become one line too, naming the keys that exist where one was wrong;
+set ``HYDRA_FULL_ERROR=1`` for Hydra's full report.
+
+This package imports nothing else of the project: it sits below ``sim``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import NoReturn
+
+from omegaconf import DictConfig, OmegaConf
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+
+def _slug(text) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "+", str(text)).strip("+")
+
+
+OmegaConf.register_new_resolver("slug", _slug, replace=True)
+OmegaConf.register_new_resolver("basename", lambda p: Path(str(p)).name, replace=True)
+OmegaConf.register_new_resolver("split_suffix", lambda s: f"_{s}" if s else "", replace=True)
+
+
+def compose(config_name: str, overrides: list[str] = ()) -> DictConfig:
+    """A config from ``conf/`` with Hydra overrides, outside a command (scripts, tests)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return hydra_compose(config_name=config_name, overrides=list(overrides))
+
+
+def fail(message) -> NoReturn:
+    """The end of every bad input: one line on stderr, exit status 2."""
+    lines = [line.strip() for line in str(message).splitlines() if line.strip()]
+    print(f"error: {'; '.join(lines)}", file=sys.stderr)
+    sys.exit(2)
+
+
+def run_main(main: Callable[[], int | None], errors: tuple[type[Exception], ...] = (ValueError, OSError)) -> NoReturn:
+    """Run a command's main; the errors it raises for bad input become one line, exit 2."""
+    try:
+        code = main()
+    except errors as err:
+        fail(err)
+    sys.exit(code or 0)
+
+
+def hydra_command(
+    config_name: str,
+    job: Callable[[dict], None],
+    errors: tuple[type[Exception], ...] = (ValueError, OSError),
+    rewrite_argv: Callable[[list[str]], list[str]] | None = None,
+) -> Callable[[], None]:
+    """The ``main`` of a Hydra command: ``job`` gets the resolved config as a plain dict.
+
+    ``python -m pkg`` calls the returned function; ``-m`` multiruns, ``--cfg job``
+    and launchers work as in any Hydra app.
+    """
+    import hydra
+
+    @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base="1.3")
+    def _main(cfg: DictConfig) -> None:
+        try:
+            job(OmegaConf.to_container(cfg, resolve=True))
+        except errors as err:
+            fail(err)
+
+    def main() -> None:
+        from hydra.errors import HydraException
+        from omegaconf.errors import OmegaConfBaseException
+
+        if rewrite_argv is not None:
+            sys.argv = [sys.argv[0], *rewrite_argv(sys.argv[1:])]
+        # Hydra prints its own errors over several lines and exits 1; told to raise
+        # them instead, it lets us say them in one line (unless the user asked for them).
+        wants_trace = os.environ.get("HYDRA_FULL_ERROR") == "1"
+        os.environ["HYDRA_FULL_ERROR"] = "1"
+        try:
+            _main()
+        except (HydraException, OmegaConfBaseException) as err:
+            if wants_trace:
+                raise
+            fail(hydra_message(err, config_name))
+
+    return main
+
+
+def hydra_message(err: Exception, config_name: str) -> str:
+    """Hydra's own error in one line; an unknown key lists the keys that exist beside it."""
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError
+
+    cause = err.__cause__
+    if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and cause.full_key:
+        parent = cause.full_key.rpartition(".")[0]
+        valid = _keys_at(config_name, parent)
+        listed = f"; valid settings here: {', '.join(valid)}" if valid else ""
+        return f"unknown setting {cause.full_key}{listed}"
+    lines = [line.strip() for line in str(err).split("Config search path")[0].splitlines()]
+    lines = [line for line in lines if line.strip("^ ")]  # drop the caret under the bad character
+    return " ".join(line if line.endswith(":") else line + ";" for line in lines).rstrip(";")
+
+
+def _keys_at(config_name: str, parent: str) -> list[str]:
+    """The keys of the default config at ``parent`` ("" for the top), or [] if there are none."""
+    try:
+        node = compose(config_name)
+        node = OmegaConf.select(node, parent) if parent else node
+    except Exception:  # the default config itself is broken: no list to offer
+        return []
+    return [str(k) for k in node.keys()] if OmegaConf.is_dict(node) else []
