@@ -72,8 +72,8 @@ def test_bad_settings_are_one_line_before_anything_is_written(tmp_path, cli, arg
 
 def test_hydra_errors_are_one_line_too(tmp_path, cli):
     code, err = cli("episodes_per_scenes=3", f"out={tmp_path / 'ds'}")
-    assert code == 2 and err.startswith("error: unknown setting episodes_per_scenes; valid settings here: world, scenes,")
-    assert "episodes_per_scene," in err
+    assert code == 2 and err.startswith("error: unknown setting episodes_per_scenes; valid settings here: world,")
+    assert "scenes, split, episodes_per_scene," in err
     assert len(err.splitlines()) == 1
     code, err = cli("world=nope", f"out={tmp_path / 'ds'}")
     assert code == 2
