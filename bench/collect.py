@@ -10,7 +10,7 @@ then bytes per transition for Parquet and MCAP, DataLoader samples/s (2
 workers, batch 32) against the collection rate with 2 workers, and a plain
 pyarrow read of the same shards (every column, images flattened to numpy
 arrays of their typed shape) as the ceiling a loader can reach.
-Targets (issue 3): workers=1 >= 0.8 x render-only; workers=2 >= 1.7 x workers=1;
+Targets: workers=1 >= 0.8 x render-only; workers=2 >= 1.7 x workers=1;
 DataLoader >= 5 x the collection rate.
 """
 

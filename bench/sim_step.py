@@ -7,7 +7,7 @@ For each resolution, in one process and one run: the render-only rate
 rate of navigation steps (MoveAhead / Rotate / Look through World.step), their
 ratio, and the rate and mean time of push steps that hit an object, in a
 scene with 10 movable objects. Also the mean scene load time.
-Targets (issue 2): nav >= 0.85 x render-only; push <= 15 ms at 64 px; load <= 1 s.
+Targets: nav >= 0.85 x render-only; push <= 15 ms at 64 px; load <= 1 s.
 """
 
 from __future__ import annotations

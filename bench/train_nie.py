@@ -7,7 +7,7 @@ samples/s of the training step (keypoints, forward, backward, Adam) fed by
 the DataModule's loader (``--workers``, row-group shuffle) and fed the same
 batches from memory, the share of throughput that loading costs, and the
 time of keypoint/target extraction within a step (computed on the fly, not
-stored in the shards). Target (issue 4): loading costs <= 10 %.
+stored in the shards). Target: loading costs <= 10 %.
 """
 
 from __future__ import annotations

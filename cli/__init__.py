@@ -49,12 +49,27 @@ def fail(message) -> NoReturn:
     sys.exit(2)
 
 
-def run_main(main: Callable[[], int | None], errors: tuple[type[Exception], ...] = (ValueError, OSError)) -> NoReturn:
-    """Run a command's main; the errors it raises for bad input become one line, exit 2."""
+def run_main(
+    main: Callable[[], int | None],
+    errors: tuple[type[Exception], ...] = (ValueError, OSError),
+    config_name: str | None = None,
+) -> NoReturn:
+    """Run a command's main; the errors it raises for bad input become one line, exit 2.
+
+    ``config_name``: the config the main composes with :func:`compose`, so that
+    Hydra's errors about its overrides are one line naming the valid keys too.
+    """
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
     try:
         code = main()
     except errors as err:
         fail(err)
+    except (HydraException, OmegaConfBaseException) as err:
+        if config_name is None or os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        fail(hydra_message(err, config_name))
     sys.exit(code or 0)
 
 
@@ -86,14 +101,19 @@ def hydra_command(
             sys.argv = [sys.argv[0], *rewrite_argv(sys.argv[1:])]
         # Hydra prints its own errors over several lines and exits 1; told to raise
         # them instead, it lets us say them in one line (unless the user asked for them).
-        wants_trace = os.environ.get("HYDRA_FULL_ERROR") == "1"
+        before = os.environ.get("HYDRA_FULL_ERROR")
         os.environ["HYDRA_FULL_ERROR"] = "1"
         try:
             _main()
         except (HydraException, OmegaConfBaseException) as err:
-            if wants_trace:
+            if before == "1":
                 raise
             fail(hydra_message(err, config_name))
+        finally:  # as it was: a command run in-process (tests) leaves no trace
+            if before is None:
+                os.environ.pop("HYDRA_FULL_ERROR", None)
+            else:
+                os.environ["HYDRA_FULL_ERROR"] = before
 
     return main
 

@@ -1,1 +1,1 @@
-"""Random-policy collection of transitions into Parquet and MCAP shards (``python -m collect``; planned, issue 3)."""
+"""Random-policy collection of transitions into Parquet and MCAP shards: ``python -m collect``."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.actions import Action
-from sim.catalog import CATEGORIES, TEST_VARIANTS, TRAIN_VARIANTS
+from sim.catalog import CATEGORIES, split_variants  # noqa: F401  (split_variants: rl.tasks imports it here)
 from sim.scenes import scene_spec
 from sim.seeding import stable_rng
 from sim.world import StepResult, World
@@ -53,10 +53,6 @@ class EpisodeConfig:
     objects_max: int = 8
     spawn_radius_m: float = 2.0  # objects appear within this distance of the agent
     policy: PolicyConfig = field(default_factory=PolicyConfig)
-
-
-def split_variants(split: str) -> tuple[int, ...]:
-    return TEST_VARIANTS if split == "test" else TRAIN_VARIANTS
 
 
 def episode_seed(base_seed: int, scene: str, episode: int) -> int:

@@ -24,11 +24,11 @@ from pathlib import Path
 from tqdm import tqdm
 
 from collect import stats as stats_lib
-from collect.card import write_card
 from collect.config import validate
 from collect.plan import data_config, fingerprint, make_plan, select_shards
 from collect.shard import collect_shard, lock_path, shard_is_complete, shard_paths, sidecar_path
 from data.atomic import remove_stale_temporaries, try_lock, write_json_atomic
+from data.card import write_card
 from data.schema import SCHEMA_VERSION
 
 PLAN_FILE = "plan.json"

@@ -1,1 +1,1 @@
-"""Transition schema, shard readers/writers, torch Dataset and Lightning DataModule (planned, issue 3)."""
+"""The transition schema, Parquet and MCAP shards, the dataset card, the torch Dataset and DataModule."""

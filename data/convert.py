@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from collect.card import write_card
+from cli import run_main
 from data.atomic import atomic_path, sha256_of, write_json_atomic
+from data.card import write_card
 from data.errors import ShardError
 from data.mcap_io import iter_mcap_records
 from data.parquet_io import ParquetShardWriter
@@ -62,14 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("dataset")
     parser.add_argument("--force", action="store_true", help="rewrite Parquet shards that exist already")
     args = parser.parse_args(argv)
-    try:
-        n = convert(args.dataset, args.force)
-    except (FileNotFoundError, ShardError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    n = convert(args.dataset, args.force)
     print(f"{args.dataset}: converted {n} shard(s) from MCAP to Parquet")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main)

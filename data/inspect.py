@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from cli import run_main
 from data.readers import iter_shard, load_manifest, shard_files
 from sim.actions import Action
 from sim.camera import Intrinsics, project
@@ -116,12 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     root = Path(args.dataset)
-    try:
-        print(summary(root))
-        sheet = sample_sheet(root, args.count, args.seed)
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    print(summary(root))
+    sheet = sample_sheet(root, args.count, args.seed)
     out = Path(args.out) if args.out else root / "samples.png"
     cv2.imwrite(str(out), sheet[..., ::-1])
     print(f"wrote {out}")
@@ -129,4 +125,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main)

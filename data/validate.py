@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
+from cli import run_main
 from data.atomic import TMP_SUFFIX, sha256_of
 from data.errors import ShardError
 from data.mcap_io import validate_mcap
@@ -163,4 +163,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main)

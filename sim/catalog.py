@@ -32,9 +32,16 @@ CATEGORIES: tuple[str, ...] = (
     "GarbageCan", "Laptop", "Lettuce", "Microwave", "Pillow", "Pot", "SideTable", "Sofa", "Stool",
     "Television", "Tomato",
 )  # fmt: skip
+NUM_CATEGORIES = len(CATEGORIES)
 VARIANTS = (1, 2, 3, 4, 5)
 TRAIN_VARIANTS = (1, 2, 3, 4)
 TEST_VARIANTS = (5,)
+
+
+def split_variants(split: str) -> tuple[int, ...]:
+    """The object variants a scene split uses: the held-out variant in test scenes only."""
+    return TEST_VARIANTS if split == "test" else TRAIN_VARIANTS
+
 
 _HALF_PI = math.pi / 2
 _ALONG_X = (0.0, _HALF_PI, 0.0)  # cylinder axis along x (faces, loaves)

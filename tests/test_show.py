@@ -1,5 +1,7 @@
 import cv2
+import pytest
 
+from cli import run_main
 from sim.show import main
 
 
@@ -11,7 +13,13 @@ def test_viewer_writes_a_contact_sheet(tmp_path):
     assert img.std() > 20  # not a blank picture
 
 
-def test_viewer_rejects_unknown_scene_with_the_choices(tmp_path, capsys):
-    assert main(["kitchen_42", "--out", str(tmp_path / "x.png")]) == 2
+@pytest.mark.parametrize(
+    "args, expected",
+    [(["kitchen_42"], ["kitchen_42", "kitchen_01"]), (["objcts=3"], ["unknown setting objcts", "objects"])],
+)
+def test_viewer_rejects_bad_input_in_one_line_naming_the_choices(tmp_path, capsys, args, expected):
+    with pytest.raises(SystemExit) as exit_:
+        run_main(lambda: main([*args, "--out", str(tmp_path / "x.png")]), config_name="show")
     err = capsys.readouterr().err
-    assert "kitchen_42" in err and "kitchen_01" in err and not (tmp_path / "x.png").exists()
+    assert exit_.value.code == 2 and len(err.splitlines()) == 1 and err.startswith("error: ")
+    assert all(word in err for word in expected) and not (tmp_path / "x.png").exists()

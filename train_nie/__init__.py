@@ -1,1 +1,1 @@
-"""Supervised pretraining of the NIE on collected shards (``python -m train_nie``; planned, issue 4)."""
+"""Supervised pretraining of the NIE on collected shards: ``python -m train_nie``."""

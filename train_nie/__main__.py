@@ -13,18 +13,14 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 from pathlib import Path
 
-import hydra
 import lightning as L
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
-from omegaconf import DictConfig, OmegaConf
 
-import collect.config  # noqa: F401  (registers the ${basename:...} resolver used in conf/train_nie.yaml)
-from cli import CONF_DIR
+from cli import hydra_command
 from data.atomic import remove_stale_temporaries
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
@@ -83,18 +79,14 @@ def train(cfg: dict) -> dict:
     return metrics
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="train_nie", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    config = OmegaConf.to_container(cfg, resolve=True)
-    try:
-        metrics = train(config)
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+def _train(config: dict) -> None:
+    metrics = train(config)
     for k in sorted(metrics):
         print(f"{k}: {metrics[k]:.4f}")
     print(f"wrote {config['out']} and {config['export']}")
 
+
+main = hydra_command("train_nie", _train)
 
 if __name__ == "__main__":
     main()

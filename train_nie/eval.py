@@ -16,14 +16,11 @@ paper does not say how its 0.148 / 0.114 are averaged.)
 from __future__ import annotations
 
 import csv
-import sys
 from pathlib import Path
 
-import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
 
-from cli import CONF_DIR
+from cli import hydra_command
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.nie import nie_loss
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
@@ -83,31 +80,28 @@ def markdown(table: dict, split: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="eval_nie", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    cfg = OmegaConf.to_container(cfg, resolve=True)
-    try:
-        module = load_module(cfg["checkpoint"])
-        out = Path(cfg["out"] or Path(cfg["checkpoint"]).parent)
-        for split in cfg["splits"]:
-            ds = TransitionDataset(cfg["data"], split, cfg["max_objects"])
-            if not len(ds):
-                print(f"{cfg['data']}: no {split} transitions, skipped")
-                continue
-            table = evaluate(module, ds, cfg["batch_size"], cfg["num_workers"])
-            text = markdown(table, split)
-            print(text)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / f"eval_{split}.md").write_text(text)
-            with open(out / f"eval_{split}.csv", "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(["actions", "transitions", "slots", *PREDICTORS])
-                for g, row in table.items():
-                    w.writerow([g, row["transitions"], row["slots"], *(f"{row[p]:.6f}" for p in PREDICTORS)])
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+def evaluate_splits(cfg: dict) -> None:
+    """Write ``eval_<split>.md`` and ``.csv`` for each of the config's splits."""
+    module = load_module(cfg["checkpoint"])
+    out = Path(cfg["out"] or Path(cfg["checkpoint"]).parent)
+    for split in cfg["splits"]:
+        ds = TransitionDataset(cfg["data"], split, cfg["max_objects"])
+        if not len(ds):
+            print(f"{cfg['data']}: no {split} transitions, skipped")
+            continue
+        table = evaluate(module, ds, cfg["batch_size"], cfg["num_workers"])
+        text = markdown(table, split)
+        print(text)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"eval_{split}.md").write_text(text)
+        with open(out / f"eval_{split}.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["actions", "transitions", "slots", *PREDICTORS])
+            for g, row in table.items():
+                w.writerow([g, row["transitions"], row["slots"], *(f"{row[p]:.6f}" for p in PREDICTORS)])
 
+
+main = hydra_command("eval_nie", evaluate_splits)
 
 if __name__ == "__main__":
     main()

@@ -1,3 +1,0 @@
-- data=datasets/all_64
-- max_epochs=8
-- trainer.enable_progress_bar=false
