@@ -1,1 +1,1 @@
-"""Keypoints, the Neural Interaction Engine, visual encoders, policies and the model zoo (planned, issues 4-5)."""
+"""Keypoints, the Neural Interaction Engine, visual encoders, policies and the model zoo."""
