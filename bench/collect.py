@@ -63,7 +63,7 @@ def sim_and_render_rates(cfg: dict) -> tuple[float, float]:
     t = time.perf_counter()
     for shard in make_plan(cfg["scenes"], None, cfg["episodes_per_scene"], 2, cfg["seed"]):
         for ep in shard.episodes:
-            for rec in run_episode(world, ep.scene, ep.episode, ep.seed, ep_cfg):
+            for rec in run_episode(world, ep.scene, ep.episode, ep.seed, ep_cfg, cfg["steps_per_episode"]):
                 poses.append(rec["camera_after"])
                 n += 1
     sim = n / (time.perf_counter() - t)  # includes loading scenes and spawning, as collection does

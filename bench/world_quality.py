@@ -78,7 +78,7 @@ def main() -> None:
     frames = flat = short = sinks = overlaps = 0
     for job in tqdm(jobs, desc="episodes"):
         asked = None
-        for record in run_episode(world, job.scene, job.episode, job.seed, ep_cfg):
+        for record in run_episode(world, job.scene, job.episode, job.seed, ep_cfg, args.steps):
             if asked is None:
                 asked = record["objects_requested"]
                 short += len(record["object_id"]) < asked

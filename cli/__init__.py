@@ -128,6 +128,8 @@ def hydra_message(err: Exception, config_name: str) -> str:
         valid = _keys_at(config_name, parent)
         listed = f"; valid settings here: {', '.join(valid)}" if valid else ""
         return f"unknown setting {cause.full_key}{listed}"
+    if getattr(cause, "full_key", None):  # a value of the wrong type, checked against the config's schema
+        return f"{cause.full_key}: {str(cause).strip().splitlines()[0]}"
     lines = [line.strip() for line in str(err).split("Config search path")[0].splitlines()]
     lines = [line for line in lines if line.strip("^ ")]  # drop the caret under the bad character
     return " ".join(line if line.endswith(":") else line + ";" for line in lines).rstrip(";")

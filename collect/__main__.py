@@ -7,6 +7,7 @@ launcher). See conf/collect.yaml.
 
 from __future__ import annotations
 
+import collect.config  # noqa: F401  (registers the schema conf/collect.yaml composes)
 from cli import fail, hydra_command
 
 

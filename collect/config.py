@@ -1,35 +1,46 @@
-"""The collect config: validation, and composing it outside the CLI."""
+"""The collect config: its schema (every setting's one default), validation, and composing it outside the CLI."""
 
 from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
+from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from cli import compose
-from sim.config import world_config_from
+from collect.episode import EpisodeConfig, PolicyConfig
+from sim.config import WorldConfig, world_config_from
 
-KEYS = (
-    "scenes",
-    "split",
-    "episodes_per_scene",
-    "steps_per_episode",
-    "resolution",
-    "episodes_per_shard",
-    "format",
-    "workers",
-    "shards",
-    "seed",
-    "out",
-    "progress",
-    "episode",
-    "world",
-)
-EPISODE_KEYS = ("objects_min", "objects_max", "spawn_radius_m", "policy")
-POLICY_KEYS = ("push_when_visible", "weights")
+
+@dataclass
+class CollectConfig:
+    """Every setting of ``python -m collect`` and its one default (conf/collect.yaml only composes)."""
+
+    scenes: Any = "kitchens"  # names and groups, comma-separated: kitchens, living_rooms, bedrooms, bathrooms, all, ...
+    split: str | None = None  # None keeps every scene (each has its own split); train | val | test keeps that one
+    episodes_per_scene: int = 8
+    steps_per_episode: int = 50
+    resolution: int = 64  # square images; the paper uses 224 (world.camera.resolution follows it)
+    episodes_per_shard: int = 8  # the unit of work and of resume
+    format: str = "both"  # parquet | mcap | both
+    workers: int = 1  # simulator processes on this machine
+    shards: str | None = None  # "A:B" collects only shards A..B-1 (for launchers: -m shards=0:10,10:20)
+    seed: int = 0
+    out: str = "datasets/${slug:${scenes}}${split_suffix:${split}}"
+    progress: bool = True
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+
+
+ConfigStore.instance().store(name="collect_schema", node=CollectConfig)
+KEYS = tuple(f.name for f in fields(CollectConfig))
+EPISODE_KEYS = tuple(f.name for f in fields(EpisodeConfig))
+POLICY_KEYS = tuple(f.name for f in fields(PolicyConfig))
 MIN_RESOLUTION = 16  # what sim.config.WorldConfig.validate accepts
 
 

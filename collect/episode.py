@@ -40,7 +40,7 @@ DEFAULT_WEIGHTS = {
 class PolicyConfig:
     # Relative weights of the 10 actions when nothing in reach is visible, or
     # when the policy decides not to push.
-    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+    weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     # With an object in reach, push it (one of the four pushes, uniformly) with
     # this probability: a purely uniform policy rarely finds anything to push.
     push_when_visible: float = 0.6
@@ -48,7 +48,6 @@ class PolicyConfig:
 
 @dataclass
 class EpisodeConfig:
-    steps: int = 40
     objects_min: int = 4
     objects_max: int = 8
     spawn_radius_m: float = 2.0  # objects appear within this distance of the agent
@@ -81,8 +80,8 @@ class RandomPolicy:
         return Action(int(self.rng.choice(len(Action), p=self.probs)))
 
 
-def run_episode(world: World, scene: str, episode: int, seed: int, config: EpisodeConfig) -> Iterator[dict]:
-    """Yield the episode's transition records (see data.schema)."""
+def run_episode(world: World, scene: str, episode: int, seed: int, config: EpisodeConfig, steps: int) -> Iterator[dict]:
+    """Yield the episode's ``steps`` transition records (see data.schema)."""
     spec = scene_spec(scene)
     rng = np.random.default_rng(seed)
     world.load_scene(spec)
@@ -113,13 +112,13 @@ def run_episode(world: World, scene: str, episode: int, seed: int, config: Episo
     obs = world.observe()
     agent_before, camera_before = world.agent_pose.as_array(), world.camera_pose
     poses_before, visible_before = world.object_poses(), world.visible_objects(obs)
-    for step in range(config.steps):
+    for step in range(steps):
         action = policy.act(bool(visible_before.any()))
         r: StepResult = world.step(action)
         yield {
             **static,
             "step": step,
-            "last_step": step == config.steps - 1,
+            "last_step": step == steps - 1,
             "action": int(action),
             "success": bool(r.success),
             "pushed_object": -1 if r.pushed_object is None else int(r.pushed_object),

@@ -51,8 +51,7 @@ def lock_path(out: Path, job: ShardJob) -> Path:
 
 def episode_config(config: dict) -> EpisodeConfig:
     ep = dict(config["episode"])
-    policy = PolicyConfig(**ep.pop("policy"))
-    return EpisodeConfig(steps=config["steps_per_episode"], policy=policy, **ep)
+    return EpisodeConfig(policy=PolicyConfig(**ep.pop("policy")), **ep)
 
 
 def _world(config: dict) -> World:
@@ -78,7 +77,7 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
             writers["mcap"] = McapShardWriter(tmp["mcap"], meta)
         try:
             for ep in job.episodes:
-                for record in run_episode(world, ep.scene, ep.episode, ep.seed, ep_config):
+                for record in run_episode(world, ep.scene, ep.episode, ep.seed, ep_config, config["steps_per_episode"]):
                     for w in writers.values():
                         w.write(record)
                     stats.add(record)

@@ -341,8 +341,8 @@ def _check_file_crcs(path: Path, f) -> None:
     if summary_crc and _crc_of(f, summary_start, size - len(MAGIC) - 4) != summary_crc:
         raise ShardError(path, "summary CRC mismatch: the file is corrupt")
     f.seek(data_end_at)
-    opcode, _, data_crc = _DATA_END.unpack(f.read(_DATA_END.size))
-    if opcode != 0x0F:
+    opcode, length, data_crc = _DATA_END.unpack(f.read(_DATA_END.size))
+    if opcode != 0x0F or length != 4:  # no CRC covers the DataEnd record itself
         raise ShardError(path, "corrupt MCAP file (no DataEnd record before the summary)")
     if data_crc and _crc_of(f, 0, data_end_at) != data_crc:
         raise ShardError(path, "data CRC mismatch: the file is corrupt")

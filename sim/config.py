@@ -1,4 +1,4 @@
-"""Configuration of the world: one dataclass tree, mirrored by ``conf/world/``.
+"""Configuration of the world: one dataclass tree, the Hydra config group option ``world: default``.
 
 Hydra configs are validated against these dataclasses (see
 :func:`world_config_from`), so a misspelt key is an error that names the valid
@@ -88,6 +88,16 @@ class WorldConfig:
         if self.agent.radius_m <= 0 or self.agent.radius_m >= 2 * self.grid_m:
             raise ValueError(f"agent.radius_m={self.agent.radius_m} must be in (0, {2 * self.grid_m})")
         return self
+
+
+def _register() -> None:
+    """``world: default`` in a config's defaults list means this dataclass (no YAML copy of it)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(group="world", name="default", node=WorldConfig)
+
+
+_register()
 
 
 def world_config_from(node) -> WorldConfig:

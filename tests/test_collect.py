@@ -73,7 +73,7 @@ def test_parquet_roundtrip_equals_the_simulator_output(tmp_path):
     cfg = WorldConfig()
     cfg.camera.resolution = 40
     with World(cfg) as world:
-        records = list(run_episode(world, "living_room_22", 0, 11, EpisodeConfig(steps=40)))
+        records = list(run_episode(world, "living_room_22", 0, 11, EpisodeConfig(), steps=40))
     with ParquetShardWriter(tmp_path / "shard.parquet", {}) as w:
         for r in records:
             w.write(r)

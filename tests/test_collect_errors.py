@@ -37,9 +37,11 @@ def hydra_quiet(tmp_path) -> list[str]:
     return [f"hydra.run.dir={tmp_path / 'hydra'}", "hydra.output_subdir=null", "hydra/job_logging=none"]
 
 
+ABC = "episodes_per_scene: Value 'abc' of type 'str' could not be converted to Integer"
 BAD = [
-    (["episodes_per_scene=abc"], "episodes_per_scene='abc' is not a whole number; use an integer >= 1"),
-    (["episodes_per_scene=true"], "episodes_per_scene=True is not a whole number; use an integer >= 1"),
+    # types are checked by Hydra against collect.config.CollectConfig, ranges by collect.config.validate
+    (["episodes_per_scene=abc"], "episodes_per_scene: Value 'abc' of type 'str' could not be converted to Integer"),
+    (["episodes_per_scene=true"], "episodes_per_scene: Value 'True' of type 'bool' could not be converted to Integer"),
     (["steps_per_episode=0"], "steps_per_episode=0 is too small; use 1 or more"),
     (["workers=0"], "workers=0 is too small; use 1 or more"),
     (["workers=-3"], "workers=-3 is too small; use 1 or more"),
@@ -72,12 +74,12 @@ def test_bad_settings_are_one_line_before_anything_is_written(tmp_path, cli, arg
 
 def test_hydra_errors_are_one_line_too(tmp_path, cli):
     code, err = cli("episodes_per_scenes=3", f"out={tmp_path / 'ds'}")
-    assert code == 2 and err.startswith("error: unknown setting episodes_per_scenes; valid settings here: world,")
-    assert "scenes, split, episodes_per_scene," in err
+    assert code == 2 and err.startswith("error: unknown setting episodes_per_scenes; valid settings here: scenes,")
+    assert "split, episodes_per_scene," in err
     assert len(err.splitlines()) == 1
-    code, err = cli("world=nope", f"out={tmp_path / 'ds'}")
+    code, err = cli("+task=nope", f"out={tmp_path / 'ds'}")
     assert code == 2
-    assert err == "error: In 'collect': Could not find 'world/nope'; Available options in 'world': default\n"
+    assert err.startswith("error: In 'collect': Could not find 'task/nope'") and len(err.splitlines()) == 1
 
 
 def test_out_that_is_a_file_is_refused(tmp_path, cli):
@@ -97,7 +99,7 @@ def test_the_real_command_prints_one_line_and_no_traceback(tmp_path):
         [sys.executable, "-m", "collect", *args], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 2
-    assert result.stderr == "error: episodes_per_scene='abc' is not a whole number; use an integer >= 1\n"
+    assert result.stderr == f"error: {ABC}\n"
     assert not out.exists()
 
 

@@ -25,7 +25,7 @@ def records():
     cfg.camera.resolution = 32
     world = World(cfg)
     try:
-        return list(run_episode(world, "kitchen_02", 0, 123, EpisodeConfig(steps=6)))
+        return list(run_episode(world, "kitchen_02", 0, 123, EpisodeConfig(), steps=6))
     finally:
         world.close()
 

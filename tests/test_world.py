@@ -309,7 +309,7 @@ def test_a_collected_push_into_the_floor_and_another_object_is_rolled_back():
     config = WorldConfig()
     config.camera.resolution = 64
     with World(config) as w:
-        records = list(run_episode(w, "kitchen_14", 1, episode_seed(0, "kitchen_14", 1), EpisodeConfig(steps=4)))
+        records = list(run_episode(w, "kitchen_14", 1, episode_seed(0, "kitchen_14", 1), EpisodeConfig(), 4))
     record = records[3]
     assert Action(record["action"]).is_push and not record["success"]
     assert {"in_floor", "interpenetration"} <= set(record["anomalies"]), record["message"]

@@ -20,6 +20,7 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 
+import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml composes)
 from cli import hydra_command
 from data.atomic import remove_stale_temporaries
 from data.dataset import TransitionDataModule
@@ -34,7 +35,7 @@ def train(cfg: dict) -> dict:
     manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
     out = Path(cfg["out"])
     last = out / "checkpoints" / "last.ckpt"
-    resume = last.exists() and cfg.get("resume", True)
+    resume = last.exists() and cfg["resume"]
     # metrics.csv rows logged before that checkpoint (0 for one saved before they were counted)
     keep_rows = read_resume_checkpoint(last).get(ROWS_KEY, 0) if resume else 0
     out.mkdir(parents=True, exist_ok=True)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+import train_nie.config  # noqa: F401  (registers the schema conf/eval_nie.yaml composes)
 from cli import hydra_command
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.nie import nie_loss
