@@ -20,6 +20,7 @@ import argparse
 import contextlib
 import io
 import json
+import resource
 import shutil
 import sys
 import tempfile
@@ -122,6 +123,35 @@ def plain_read_rate(out: Path, epochs: int = 3) -> float:
     return n / (time.perf_counter() - t)
 
 
+def rss_mb() -> float:
+    """This process's resident memory now."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def peak_rss_mb() -> tuple[float, float]:
+    """Peak resident memory of this process and of its largest child (the collector's workers), MB."""
+    return (
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
+    )
+
+
+def memory_growth(tmp: Path, steps: int, rounds: int = 6, per_round: int = 4) -> list[float]:
+    """RSS after each round of ``per_round`` one-episode shards collected in this process (workers=1)."""
+    episodes = rounds * per_round
+    cfg = config(tmp / "memory", 64, episodes, steps, format="both")
+    series = []
+    for r in range(rounds):
+        cfg["shards"] = f"{r * per_round}:{(r + 1) * per_round}"
+        with contextlib.redirect_stdout(io.StringIO()):
+            collect(cfg)
+        series.append(rss_mb())
+    return series
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=24)
@@ -158,6 +188,15 @@ def main() -> None:
                 f"{res:>4} px: loader {r['loader']:,.0f} = {r['loader'] / r['collect w2']:.1f}x collection, "
                 f"{r['loader'] / r['plain']:.2f}x plain pyarrow ({r['plain']:,.0f}/s)"
             )
+        series = memory_growth(tmp, args.steps)
+        print("\nmemory: RSS (MB) of a workers=1 collector after each 4 more shards (flat = no leak)")
+        print(
+            "  "
+            + "  ".join(f"{m:.0f}" for m in series)
+            + f"  (growth over the last 5 rounds: {series[-1] - series[0]:+.1f})"
+        )
+        main_peak, child_peak = peak_rss_mb()
+        print(f"peak RSS: this process {main_peak:.0f} MB, largest worker or loader process {child_peak:.0f} MB")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
