@@ -86,3 +86,24 @@ def test_field_metadata_documents_every_column(dataset):
         assert meta[b"pushnav.doc"].decode() == field.doc
         if field.names:
             assert json.loads(meta[b"pushnav.names"]) == list(field.names)
+
+
+def test_polars_reads_images_with_their_shape_and_duckdb_their_values(dataset):
+    import duckdb
+    import polars as pl
+
+    files = sorted(str(p) for p in (dataset / "parquet").glob("*.parquet"))
+    ours = list(iter_dataset(dataset, "parquet"))
+    frame = pl.read_parquet(files)
+    assert frame.schema["rgb"] == pl.Array(pl.UInt8, (32, 32, 3))
+    rgb = frame["rgb"].to_numpy()
+    assert rgb.shape == (48, 32, 32, 3) and rgb.dtype == np.uint8
+    np.testing.assert_array_equal(rgb, np.stack([r["rgb"] for r in ours]))
+    np.testing.assert_array_equal(frame["depth"].to_numpy(), np.stack([r["depth"] for r in ours]))
+    # DuckDB reads Parquet's nested lists as lists (it ignores the Arrow schema that says fixed-size)
+    rows = duckdb.sql(f"select segmentation, action from read_parquet({files!r})").fetchall()
+    assert [len(rows[0][0]), len(rows[0][0][0])] == [32, 32]
+    np.testing.assert_array_equal(
+        np.array([r[0] for r in rows], np.uint16), np.stack([r["segmentation"] for r in ours])
+    )
+    assert [r[1] for r in rows] == [r["action"] for r in ours]
