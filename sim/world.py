@@ -121,8 +121,12 @@ class World:
         self.spawn_failures: list[str] = []  # objects the last spawn_random_objects could not place, and why
 
     # ------------------------------------------------------------ setup ----
-    def load_scene(self, scene: str | SceneSpec) -> None:
-        """Build a scene from scratch (removes objects and the agent)."""
+    def load_scene(self, scene: str | SceneSpec, static_free=None) -> None:
+        """Build a scene from scratch (removes objects and the agent).
+
+        ``static_free(world, spec)`` computes the static grid in this world; by
+        default it comes from :func:`_static_free`'s scratch world.
+        """
         spec = scene if isinstance(scene, SceneSpec) else scene_spec(scene)
         cfg = self.config
         c = self.client
@@ -133,13 +137,7 @@ class World:
         )
         self.scene = _Scene(spec)
         self.renderer = Renderer(c, cfg.camera)
-        textures = {name: pb.loadTexture(texture_file(name), physicsClientId=c) for name in ("boards", "plaster")}
-        for design, position, yaw, texture in _structure(spec):
-            for chunk in split_static(design):
-                body, _ = build_body(c, chunk, position, pb.getQuaternionFromEuler((0, 0, yaw)))
-                if texture:
-                    pb.changeVisualShape(body, -1, textureUniqueId=textures[texture], physicsClientId=c)
-                self.scene.static_bodies.append(body)
+        self._build_statics(spec)
         r, h = cfg.agent.radius_m, cfg.agent.height_m
         agent_shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=h - 0.02, physicsClientId=c)
         # No visual shape: the camera sits inside this cylinder.
@@ -149,20 +147,21 @@ class World:
         self.objects = []
         self._seg_lut = np.zeros(1, dtype=np.int32)
         self._static_aabbs = [pb.getAABB(b, physicsClientId=c) for b in self.scene.static_bodies[1:]]
-        self.grid = NavGrid(self._static_free(spec), cfg.grid_m)
+        free = static_free(self, spec) if static_free else _static_free(spec, cfg)
+        self.grid = NavGrid(free, cfg.grid_m)
         self._camera_key = None
         self._objects_changed()
 
-    def _static_free(self, spec: SceneSpec) -> np.ndarray:
-        nx, ny = int(round(spec.width / self.config.grid_m)), int(round(spec.depth / self.config.grid_m))
-        free = np.zeros((nx, ny), dtype=bool)
-        statics = list(zip(self.scene.static_bodies[1:], self._static_aabbs))
-        for i in range(nx):
-            for j in range(ny):
-                x, y = (i + 0.5) * self.config.grid_m, (j + 0.5) * self.config.grid_m
-                free[i, j] = not self._probe_hits(x, y, statics)
-        self._park_probe()
-        return free
+    def _build_statics(self, spec: SceneSpec) -> None:
+        """Floor, ceiling, walls and furniture of a scene (into self.scene.static_bodies)."""
+        c = self.client
+        textures = {name: pb.loadTexture(texture_file(name), physicsClientId=c) for name in ("boards", "plaster")}
+        for design, position, yaw, texture in _structure(spec):
+            for chunk in split_static(design):
+                body, _ = build_body(c, chunk, position, pb.getQuaternionFromEuler((0, 0, yaw)))
+                if texture:
+                    pb.changeVisualShape(body, -1, textureUniqueId=textures[texture], physicsClientId=c)
+                self.scene.static_bodies.append(body)
 
     def _probe_hits(self, x: float, y: float, bodies_with_aabbs) -> bool:
         """Would the agent's cylinder at (x, y) touch any of these bodies?"""
@@ -208,14 +207,16 @@ class World:
         before = self.object_poses()
         steps, settled = self._settle()
         anomalies = self._anomalies(settled)
-        moved = np.linalg.norm(self.object_poses()[:, :2] - before[:, :2], axis=1).max()
-        if anomalies or moved > 0.05:
+        after = self.object_poses()
+        if anomalies or np.linalg.norm(after[:, :2] - before[:, :2], axis=1).max() > 0.05:
             self._remove_last_object()
             raise ValueError(
                 f"{category} v{variant} at ({x:.2f}, {y:.2f}) did not rest in place: "
                 + ("; ".join(map(str, anomalies)) or "it moved")
             )
-        self._update_object_cells(self.objects)
+        moved = np.abs(after - before).max(axis=1) > 1e-5
+        moved[-1] = True  # the new object's cells are not on the grid yet
+        self._update_object_cells([o for o, m in zip(self.objects, moved) if m])
         self._obs = None
         return obj.id
 
@@ -614,6 +615,40 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+_STATIC_FREE: dict[str, np.ndarray] = {}
+
+
+def _static_free(spec: SceneSpec, config: WorldConfig) -> np.ndarray:
+    """Cells where the agent's cylinder touches no wall or furniture, per scene and process.
+
+    Probed in a scratch world, never in the world that simulates: moving a probe
+    body around a client changes the order in which Bullet later meets contact
+    pairs, so probing there would make physics depend on whether the grid was
+    cached. Cached by the scene's whole layout and the agent's size.
+    """
+    key = repr((spec, config.agent.radius_m, config.agent.height_m, config.grid_m))
+    if key not in _STATIC_FREE:
+        scratch_config = WorldConfig(agent=config.agent, grid_m=config.grid_m)
+        scratch_config.camera.resolution = 16  # nothing is rendered
+        scratch = World(scratch_config)
+        try:
+            scratch.load_scene(spec, static_free=_probe_static_free)
+            _STATIC_FREE[key] = scratch.grid.static_free
+        finally:
+            scratch.close()
+    return _STATIC_FREE[key].copy()
+
+
+def _probe_static_free(world: World, spec: SceneSpec) -> np.ndarray:
+    g = world.config.grid_m
+    free = np.zeros((int(round(spec.width / g)), int(round(spec.depth / g))), dtype=bool)
+    statics = list(zip(world.scene.static_bodies[1:], world._static_aabbs))
+    for i, j in np.ndindex(free.shape):
+        free[i, j] = not world._probe_hits((i + 0.5) * g, (j + 0.5) * g, statics)
+    world._park_probe()
+    return free
 
 
 def _structure(spec: SceneSpec):
