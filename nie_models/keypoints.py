@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import torch
 
-NUM_CATEGORIES = 20
-NUM_KEYPOINTS = 8
+from sim.catalog import NUM_CATEGORIES
+
+NUM_KEYPOINTS = 8  # extreme pixels per category slot: max/min of x, y, x+y, x-y
 
 
 def corner_pixels(

@@ -18,9 +18,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-NUM_CATEGORIES = 20
-NUM_ACTIONS = 10
-NUM_KEYPOINTS = 8
+from nie_models.keypoints import NUM_KEYPOINTS
+from sim.actions import PUSH_DIRECTIONS, Action
+from sim.catalog import NUM_CATEGORIES
+
+NUM_ACTIONS = len(Action)
+PUSH_ACTIONS = torch.tensor([int(a) for a in PUSH_DIRECTIONS])
 
 
 @dataclass
@@ -147,8 +150,8 @@ def nie_loss(
     b = predicted.shape[0]
     chosen = predicted[torch.arange(b, device=predicted.device), :, action]  # B,C,K,3
     counted = mask.bool().clone()
-    is_push = (action >= 5) & (action <= 8)
-    push_slot = torch.nn.functional.one_hot(pushed_category.clamp(min=0), NUM_CATEGORIES).bool()
+    is_push = torch.isin(action, PUSH_ACTIONS.to(action.device))
+    push_slot = F.one_hot(pushed_category.clamp(min=0), NUM_CATEGORIES).bool()
     counted = torch.where(is_push[:, None], counted & push_slot & (pushed_category[:, None] >= 0), counted)
     if valid is not None:
         counted &= valid.bool()[:, None]

@@ -9,28 +9,40 @@ heads. CPC|A adds a one-step contrastive predictor on the GRU state.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from nie_models.encoders import VisualEncoder, _cnn
-from nie_models.nie import NUM_ACTIONS, NUM_CATEGORIES, NeuralInteractionEngine, NIEConfig
+from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig
+from sim.catalog import NUM_CATEGORIES
 
 
 @dataclass
-class PolicyConfig:
-    resolution: int = 64
-    task: str = "obsnav"
+class ModelSettings:
+    """What a zoo model may set (``conf/model/<name>.yaml`` overrides these defaults)."""
+
     hidden: int = 512
     segmentation: bool = False  # RGB-D-S: a CNN over the one-hot category map
     nie: bool = False  # NIE features into the policy (RGB-D-K, NIE)
-    nie_config: dict = field(default_factory=dict)  # NIEConfig fields
+    nie_config: NIEConfig = field(default_factory=NIEConfig)  # or a dict of its fields (a checkpoint's)
     nie_alpha: float = 0.0  # weight of L_NIE in the PPO objective (0: RGB-D-K, 3: the paper's NIE)
     nie_separate_encoder: bool = False  # the NIE keeps its own visual encoder (a pretrained copy)
     cpca: bool = False  # CPC|A auxiliary loss
     cpca_weight: float = 1.0
+
+
+@dataclass
+class PolicyConfig(ModelSettings):
+    """A model's settings for one task and image size: all ActorCritic needs."""
+
+    resolution: int = 64
+    task: str = "obsnav"
+
+    def to_dict(self) -> dict:
+        return asdict(self)  # nie_config becomes a plain dict too
 
 
 class ActorCritic(nn.Module):
@@ -48,7 +60,8 @@ class ActorCritic(nn.Module):
             width += 512
         self.nie = None
         if cfg.nie:
-            self.nie = NeuralInteractionEngine(NIEConfig(**cfg.nie_config))
+            nie_config = cfg.nie_config if is_dataclass(cfg.nie_config) else NIEConfig(**cfg.nie_config)
+            self.nie = NeuralInteractionEngine(nie_config)
             self.nie_encoder = VisualEncoder(cfg.resolution) if cfg.nie_separate_encoder else None
             width += self.nie.out_dim
         self.gru = nn.GRU(width, cfg.hidden)
@@ -67,11 +80,23 @@ class ActorCritic(nn.Module):
             return False
         return self.nie_encoder is None or not any(p.requires_grad for p in self.nie_encoder.parameters())
 
-    def initial_state(self, batch: int) -> torch.Tensor:
-        return torch.zeros(1, batch, self.config.hidden)
+    @property
+    def input_keys(self) -> tuple[str, ...]:
+        """The observations this policy reads (what a rollout keeps for the update)."""
+        keys = ["rgb", "depth", "goal"]
+        keys += ["category"] * (self.config.task == "objplace") + ["segmentation"] * self.config.segmentation
+        keys += ["keypoints", "keypoint_mask"] * (self.nie is not None)
+        return tuple(keys)
 
-    def features(self, obs: dict) -> tuple[torch.Tensor, dict]:
-        """Per-step inputs of the GRU for a flat batch of observations."""
+    def initial_state(self, batch: int) -> torch.Tensor:
+        return torch.zeros(1, batch, self.config.hidden, device=self.actor.weight.device)
+
+    def features(self, obs: dict, nie_features: torch.Tensor | None = None) -> tuple[torch.Tensor, dict]:
+        """Per-step inputs of the GRU for a flat batch of observations.
+
+        ``nie_features``: a frozen engine's output for these observations, kept
+        from the rollout so that the PPO epochs need not recompute it.
+        """
         rgb = obs["rgb"].permute(0, 3, 1, 2)
         depth = obs["depth"].permute(0, 3, 1, 2)
         visual = self.encoder(rgb, depth)
@@ -84,8 +109,8 @@ class ActorCritic(nn.Module):
             onehot = F.one_hot(obs["segmentation"].long(), NUM_CATEGORIES + 1).permute(0, 3, 1, 2).float()
             parts.append(self.segmentation(onehot))
         if self.nie is not None:
-            if "nie_summary" in obs and self.nie_frozen:
-                summary = obs["nie_summary"]  # a frozen engine's output, kept from the rollout
+            if nie_features is not None and self.nie_frozen:
+                summary = nie_features
             else:
                 nie_visual = None
                 if self.nie.config.use_visual:
@@ -96,12 +121,13 @@ class ActorCritic(nn.Module):
             parts.append(summary)
         return torch.cat(parts, -1), aux
 
-    def forward(self, obs: dict, state: torch.Tensor, starts: torch.Tensor):
+    def forward(self, obs: dict, state: torch.Tensor, starts: torch.Tensor, nie_features: torch.Tensor | None = None):
         """obs: tensors of shape (T*B, ...); state (1,B,H); starts (T,B) 1 where an episode begins.
 
-        Returns logits (T*B,10), values (T*B,), the final state, and auxiliaries.
+        Returns logits (T*B, actions), values (T*B,), the final state, and auxiliaries
+        (``nie_summary`` among them: what ``nie_features`` takes back).
         """
-        x, aux = self.features(obs)
+        x, aux = self.features(obs, nie_features)
         t, b = starts.shape
         x = x.reshape(t, b, -1)
         h, state = self.recurrent(x, state, starts)
@@ -117,12 +143,14 @@ class ActorCritic(nn.Module):
         accumulate the GRU's weight gradients once per step, which was most
         of the PPO update's time on CPU. Same result either way (tested).
         """
+        x = x.float()  # the GRU runs in float32 also under bf16 autocast (its memory accumulates over steps)
         cuts = [0, *(k for k in torch.nonzero(starts.any(dim=1)).flatten().tolist() if k > 0), len(x)]
         outs = []
-        for begin, end in zip(cuts[:-1], cuts[1:]):
-            state = state * (1.0 - starts[begin]).view(1, -1, 1)
-            out, state = self.gru(x[begin:end], state)
-            outs.append(out)
+        with torch.autocast(x.device.type, enabled=False):
+            for begin, end in zip(cuts[:-1], cuts[1:]):
+                state = state * (1.0 - starts[begin]).view(1, -1, 1)
+                out, state = self.gru(x[begin:end], state)
+                outs.append(out)
         return torch.cat(outs), state
 
     def cpca_loss(self, aux: dict, actions: torch.Tensor, starts: torch.Tensor) -> torch.Tensor:
@@ -137,4 +165,4 @@ class ActorCritic(nn.Module):
         pred = self.cpca_head(torch.cat([h, a], -1)).flatten(0, 1)[valid]
         target = z_next.flatten(0, 1)[valid]
         logits = pred @ target.T / pred.shape[-1] ** 0.5
-        return F.cross_entropy(logits, torch.arange(len(logits)))
+        return F.cross_entropy(logits.float(), torch.arange(len(logits), device=logits.device))

@@ -1,58 +1,112 @@
-"""The model zoo: every policy of the paper's tables by name.
+"""The model zoo: every policy of the paper's tables by name, one file each in ``conf/model/``.
 
-``python -m nie_models.zoo`` lists them with a line about each and the
-checkpoints present. ``build(name, task, resolution, **overrides)`` makes one.
+``conf/model/<name>.yaml`` is the Hydra config group ``model`` (``rl.train
+model=cpca``): a name, the row label of the paper's tables, a line about it,
+and the :class:`~nie_models.policy.ModelSettings` it changes. There is no other
+list of models. ``python -m nie_models.zoo`` lists them and the checkpoints present.
+
+``make_policy`` is the one policy factory (rl.train, rl.eval, tests, benches):
+a zoo model for a task and image size, with ``+nie=...``'s engine loaded and
+frozen when asked.
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, fields
 from pathlib import Path
 
-from nie_models.policy import ActorCritic, PolicyConfig
+from omegaconf import MISSING, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-MODELS: dict[str, tuple[str, dict]] = {
-    "rgbd": ("PPO baseline: RGB and depth CNNs, goal, GRU", {}),
-    "rgbd_s": ("RGB-D-S: plus a CNN over the (ground-truth) segmentation", {"segmentation": True}),
-    "rgbd_k": ("RGB-D-K: the NIE network inside the policy, trained by PPO alone (alpha = 0)", {"nie": True}),
-    "cpca": (
-        "CPC|A: contrastive one-step prediction of the next visual embedding from GRU state + action",
-        {"cpca": True},
-    ),
-    "nie": ("NIE: the paper's model, L_PPO + alpha * L_NIE, alpha = 3", {"nie": True, "nie_alpha": 3.0}),
-    "nie_no_vo": (
-        "NIE w/o VO: the NIE without the visual feature in its affine predictor",
-        {"nie": True, "nie_alpha": 3.0, "nie_config": {"use_visual": False}},
-    ),
-    "nie_alpha1": ("NIE 1xL: alpha = 1", {"nie": True, "nie_alpha": 1.0}),
-    "nie_alpha10": ("NIE 10xL: alpha = 10", {"nie": True, "nie_alpha": 10.0}),
-}
+from cli import CONF_DIR
+from nie_models.policy import ActorCritic, ModelSettings, PolicyConfig
+
+MODEL_DIR = CONF_DIR / "model"
 CHECKPOINTS = Path("checkpoints")
 
 
-def model_config(name: str, task: str, resolution: int, **overrides) -> PolicyConfig:
-    if name not in MODELS:
-        raise ValueError(f"unknown model {name!r}; the zoo has: {', '.join(MODELS)}")
-    settings = dict(MODELS[name][1]) | overrides
-    return replace(PolicyConfig(resolution=resolution, task=task), **settings)
+@dataclass
+class ZooModel(ModelSettings):
+    """The schema of ``conf/model/<name>.yaml`` (registered as ``schema/model`` for Hydra)."""
+
+    name: str = MISSING  # the file's name
+    label: str = MISSING  # its row in the paper's tables (rl.report)
+    about: str = MISSING  # one line for the listing
+    row: int = MISSING  # the row's place in the paper's tables
 
 
-def build(name: str, task: str, resolution: int, **overrides) -> ActorCritic:
-    return ActorCritic(model_config(name, task, resolution, **overrides))
+def model_names() -> list[str]:
+    """The zoo's models, in the order of the paper's tables."""
+    return [m.name for m in sorted((zoo_model(p.stem) for p in MODEL_DIR.glob("*.yaml")), key=lambda m: m.row)]
 
 
-def needs(name: str) -> dict:
+def zoo_model(model: str | dict) -> ZooModel:
+    """A model by name (its conf/model file) or as composed by Hydra, checked against the schema."""
+    if isinstance(model, str):
+        path = MODEL_DIR / f"{model}.yaml"
+        if not path.exists():
+            valid = ", ".join(sorted(p.stem for p in MODEL_DIR.glob("*.yaml")))
+            raise ValueError(f"unknown model {model!r}; the zoo has: {valid}")
+        model = OmegaConf.to_container(OmegaConf.load(path))
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ZooModel), model))
+    except OmegaConfBaseException as err:
+        raise ValueError(f"model {model.get('name', '?')}: {str(err).splitlines()[0]}") from None
+
+
+def model_config(model: str | dict, task: str, resolution: int, **overrides) -> PolicyConfig:
+    settings = zoo_model(model)
+    kept = {f.name: getattr(settings, f.name) for f in fields(ModelSettings)}
+    return PolicyConfig(**(kept | overrides), resolution=resolution, task=task)
+
+
+def build(model: str | dict, task: str, resolution: int, **overrides) -> ActorCritic:
+    return ActorCritic(model_config(model, task, resolution, **overrides))
+
+
+def needs(config: ModelSettings) -> dict:
     """Which optional observations a model needs from the env."""
-    cfg = model_config(name, "obsnav", 64)
-    return {"segmentation": cfg.segmentation, "keypoints": cfg.nie}
+    return {"segmentation": config.segmentation, "keypoints": config.nie}
+
+
+def make_policy(model: str | dict, task: str, resolution: int, nie: dict | None = None) -> ActorCritic:
+    """The zoo's model; with ``nie`` (``+nie=...``'s settings) its engine loaded and, if asked, frozen."""
+    config = model_config(model, task, resolution)
+    if nie and not config.nie:
+        raise ValueError(
+            f"+nie=... needs a model with a NIE ({', '.join(n for n in model_names() if zoo_model(n).nie)}), "
+            f"not model={zoo_model(model).name}"
+        )
+    if not (nie and nie.get("checkpoint")):
+        return ActorCritic(config)
+    from nie_models.checkpoint import load_nie
+
+    engine, encoder, meta = load_nie(nie["checkpoint"])
+    if meta["resolution"] != resolution:
+        raise ValueError(
+            f"{nie['checkpoint']} was pretrained at {meta['resolution']} px; train with resolution={meta['resolution']}"
+        )
+    # the engine keeps the architecture and the encoder it was trained with
+    config = model_config(
+        model, task, resolution, nie_config=meta["nie_config"], nie_separate_encoder=encoder is not None
+    )
+    policy = ActorCritic(config)
+    policy.nie.load_state_dict(engine.state_dict())
+    if encoder is not None:
+        policy.nie_encoder.load_state_dict(encoder.state_dict())
+    if nie["freeze"]:
+        for module in (policy.nie, policy.nie_encoder):
+            if module is not None:
+                module.requires_grad_(False)
+    return policy
 
 
 def main() -> int:
     found = sorted(CHECKPOINTS.rglob("*.pt")) if CHECKPOINTS.exists() else []
     print("models (python -m rl.train model=NAME; +nie=pretrained|scratch selects the NIE):")
-    for name, (about, _) in MODELS.items():
-        print(f"  {name:<12} {about}")
+    for name in model_names():
+        print(f"  {name:<12} {zoo_model(name).about}")
     print(f"\ncheckpoints under {CHECKPOINTS}/:" + ("" if found else " none yet"))
     for path in found:
         print(f"  {path}")
