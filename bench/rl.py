@@ -1,6 +1,7 @@
 """RL training throughput at 64 px on this machine, all in one run.
 
     python bench/rl.py [--steps 960] [--envs 4]
+    python bench/rl.py --learner-only   # only the PPO update, float32 beside amp=bf16
 
 Measures, on the same ObsNav episodes and env settings:
 - env-only: steps/s of the vectorised envs under random actions, twice:
@@ -14,6 +15,9 @@ Measures, on the same ObsNav episodes and env settings:
   between waiting on the envs and the learner;
 - sb3-contrib's RecurrentPPO on the same envs with a comparable network
   (a NatureCNN per image, LSTM 512; depth given as uint8 so it too gets a CNN).
+- the learner alone: one PPO update (3 epochs over a 30-step rollout of
+  ``--envs`` envs) in float32 and under ``amp=bf16`` autocast, for rgbd and
+  the joint NIE, and whether this CPU has bfloat16 instructions.
 Targets (issue 5): ours >= 0.6 x env-only; ours >= 2 x sb3-contrib.
 
 The split shows where a training step's time goes: waiting on the envs
@@ -39,11 +43,17 @@ sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).re
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
 
+from cli import compose  # noqa: E402
+from nie_models import zoo  # noqa: E402
 from rl.env import InteractiveNavEnv  # noqa: E402
 from rl.episodes import generate, write  # noqa: E402
+from rl.ppo import PPOConfig, advantages, update  # noqa: E402
+from rl.rollout import Rollout  # noqa: E402
 from rl.tasks import GenerationConfig  # noqa: E402
 from rl.train import train  # noqa: E402
+from sim.actions import Action  # noqa: E402
 
 RES = 64
 WORLD = {"camera": {"resolution": RES}}
@@ -58,7 +68,7 @@ def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> float:
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     t = time.perf_counter()
-    actions = 10 if with_end else 9  # End is action 9
+    actions = len(Action) if with_end else int(Action.End)  # End is the last action
     for _ in range(steps // n):
         envs.step(rng.integers(0, actions, n))
     rate = (steps // n) * n / (time.perf_counter() - t)
@@ -66,36 +76,11 @@ def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> float:
     return rate
 
 
-def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, steps: int):
+def ours_rate(overrides: list[str], episodes_file: Path, out: Path, n: int, steps: int):
     """Training env steps/s over the PPO updates; seconds per env step waiting on the envs and in the learner."""
-    cfg = {
-        "task": "obsnav",
-        "model": model,
-        "episodes": str(episodes_file),
-        "resolution": RES,
-        "num_envs": n,
-        "vector": "async",
-        "total_steps": steps,
-        "max_episode_steps": 500,
-        "seed": 0,
-        "device": "cpu",
-        "out": str(out),
-        "checkpoint_every": 10_000,
-        "resume": False,
-        "progress": False,
-        "ppo": {
-            "rollout": 30,
-            "epochs": 3,
-            "num_minibatches": 2,
-            "clip": 0.1,
-            "value_coef": 0.5,
-            "entropy_coef": 0.01,
-            "lr": 3e-4,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "max_grad_norm": 0.5,
-        },
-    } | extra
+    args = [f"episodes={episodes_file}", f"resolution={RES}", f"num_envs={n}", "vector=async", f"total_steps={steps}"]
+    args += [f"out={out}", "checkpoint_every=10000", "checkpoint_every_s=1e9", "resume=false", "progress=false"]
+    cfg = OmegaConf.to_container(compose("rl_train", [*args, *overrides]), resolve=True)
     with contextlib.redirect_stdout(io.StringIO()):
         train(cfg)
     rows = list(csv.DictReader(open(out / "metrics.csv")))
@@ -103,6 +88,53 @@ def ours_rate(model: str, extra: dict, episodes_file: Path, out: Path, n: int, s
     env_s = sum(float(r["env_s"]) for r in rows)
     learner_s = sum(float(r["learner_s"]) for r in rows)
     return done / (env_s + learner_s), env_s / done, learner_s / done
+
+
+def bf16_instructions() -> str:
+    """What this CPU offers for bfloat16 (from /proc/cpuinfo), or that it offers nothing."""
+    try:
+        flags = set(open("/proc/cpuinfo").read().split())
+    except OSError:
+        return "unknown (no /proc/cpuinfo)"
+    found = sorted(f for f in ("avx512_bf16", "amx_bf16", "amx_tile") if f in flags)
+    return ", ".join(found) if found else "none (bf16 is emulated: expect it slower)"
+
+
+def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
+    """Milliseconds per PPO update (the paper's 3 epochs, 2 minibatches) on a random 30-step rollout."""
+    torch.manual_seed(0)
+    policy = zoo.build(model, "obsnav", RES)
+    ppo = PPOConfig()
+    g = torch.Generator().manual_seed(0)
+    T = ppo.rollout
+    obs = {
+        "rgb": torch.randint(0, 256, (n, RES, RES, 3), generator=g, dtype=torch.uint8),
+        "depth": torch.rand(n, RES, RES, 1, generator=g) * 5,
+        "goal": torch.rand(n, 2, generator=g),
+        "keypoints": torch.randn(n, 20, 8, 3, generator=g),
+        "keypoint_mask": torch.rand(n, 20, generator=g) > 0.6,
+    }
+    roll = Rollout(T, {k: obs[k] for k in policy.input_keys}, policy.initial_state(n), 0, policy.nie is not None)
+    for k, v in roll.obs.items():
+        v.copy_(obs[k].expand(T, *obs[k].shape))
+    roll.actions.random_(0, len(Action), generator=g)
+    roll.rewards.normal_(generator=g)
+    roll.starts[0] = 1.0
+    advantages(roll, ppo)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=ppo.lr, eps=1e-5, fused=True)
+    update(policy, optimizer, roll, ppo, np.random.default_rng(0), amp)  # warm-up: kernels picked, memory taken
+    t = time.perf_counter()
+    for _ in range(repeats):
+        update(policy, optimizer, roll, ppo, np.random.default_rng(0), amp)
+    return (time.perf_counter() - t) / repeats * 1e3
+
+
+def learner_report(n: int) -> None:
+    print(f"learner only: one PPO update, {n} envs x 30 steps at {RES} px, torch threads {torch.get_num_threads()}")
+    print(f"CPU bfloat16 instructions: {bf16_instructions()}")
+    for model in ("rgbd", "nie"):
+        fp32, bf16 = learner_ms(model, n, "none"), learner_ms(model, n, "bf16")
+        print(f"  {model:5s} float32 {fp32:7.1f} ms   amp=bf16 {bf16:7.1f} ms   ({fp32 / bf16:.2f} x)")
 
 
 class Sb3Obs(gym.ObservationWrapper):
@@ -157,8 +189,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=960)
     parser.add_argument("--envs", type=int, default=4)
+    parser.add_argument("--learner-only", action="store_true", help="only the PPO update, float32 beside bf16")
     args = parser.parse_args()
     torch.set_num_threads(2)
+    if args.learner_only:
+        learner_report(args.envs)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         episodes, _ = generate("obsnav", "train", "kitchens", 12, 0, GenerationConfig(), RES, progress=False)
@@ -166,21 +202,21 @@ def main() -> None:
         from train_nie.module import NIEPretraining
 
         torch.save(NIEPretraining(RES).export(), tmp / "nie.pt")
-        nie = {"nie": {"name": "pretrained", "checkpoint": str(tmp / "nie.pt"), "freeze": True, "alpha": 3.0}}
         env = env_only_rate(episodes, args.envs, args.steps, with_end=True)
         env_no_end = env_only_rate(episodes, args.envs, args.steps, with_end=False)
-        runs = {"ours PPO (rgbd)": ({}, "ppo"), "ours NIE (+nie=pretrained)": (nie, "nie")}
-        runs["ours NIE joint (+nie=scratch)"] = (
-            {"nie": {"name": "scratch", "checkpoint": None, "freeze": False, "alpha": 3.0}},
-            "joint",
-        )
+        runs = {
+            "ours PPO (rgbd)": ([], "ppo"),
+            "ours NIE (+nie=pretrained)": (["+nie=pretrained", f"nie.checkpoint={tmp / 'nie.pt'}"], "nie"),
+            "ours NIE joint (+nie=scratch)": (["+nie=scratch"], "joint"),
+            "ours PPO (rgbd), amp=bf16": (["amp=bf16"], "ppo-bf16"),
+        }
         ours = {
-            name: ours_rate("rgbd", extra, tmp / "episodes" / "train.jsonl", tmp / sub, args.envs, args.steps)
-            for name, (extra, sub) in runs.items()
+            name: ours_rate(overrides, tmp / "episodes" / "train.jsonl", tmp / sub, args.envs, args.steps)
+            for name, (overrides, sub) in runs.items()
         }
         sb3 = sb3_rate(episodes, args.envs, args.steps)
     print(f"{args.envs} envs, {RES} px, {args.steps} steps each, torch threads {torch.get_num_threads()}")
-    print(f"env-only, uniform over 10 actions  {env:7.1f} steps/s  (the untrained policies' workload)")
+    print(f"env-only, uniform over {len(Action)} actions  {env:7.1f} steps/s  (the untrained policies' workload)")
     print(f"env-only, no End (long episodes)   {env_no_end:7.1f} steps/s")
     print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
     for name, (rate, env_s, learner_s) in ours.items():
@@ -188,6 +224,7 @@ def main() -> None:
             f"{name:34s} {rate:7.1f} steps/s  {rate / env:.2f} x env-only  {rate / sb3:.2f} x sb3  "
             f"| per step: envs {env_s * 1e3:.2f} ms, learner {learner_s * 1e3:.2f} ms"
         )
+    learner_report(args.envs)
 
 
 if __name__ == "__main__":

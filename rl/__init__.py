@@ -5,6 +5,15 @@ Importing ``rl`` (or anything under it) registers the envs with gymnasium, so
 (or ``gymnasium.make("rl:pushnav/ObsNav-v0", ...)``, which imports ``rl``
 first). The env module itself is imported only when an env is made; see
 :mod:`rl.env` for the keyword arguments.
+
+Modules: ``tasks`` (episodes: specs, generation), ``episodes`` (the
+``rl.episodes`` command, episode files), ``env`` (the gymnasium env),
+``metrics`` (rewards, SR, FDT, SPL), ``nie_inputs`` (the NIE's keypoints and
+ground truth from env observations, on the learner's device), ``rollout``
+(the rollout buffer and ``collect_rollout``), ``ppo`` (GAE, losses, the
+update), ``checkpoint`` (the one policy file format), ``run_log``
+(``metrics.csv``, TensorBoard), ``train`` / ``eval`` / ``report`` (the
+commands), ``config`` (every setting's one default, devices).
 """
 
 import gymnasium as gym

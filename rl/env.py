@@ -4,8 +4,16 @@ Observations (a dict): ``rgb`` (H,W,3) uint8, ``depth`` (H,W,1) float32 metres,
 ``goal`` (distance m, angle rad) of the target in the agent frame (angle from
 the heading, positive to the left), for ObjPlace ``category`` (the object to
 move, 1..20); optionally ``segmentation`` (H,W) uint8, the category + 1 of the
-movable objects visible within reach, and ``keypoints`` (20,8,3) with
-``keypoint_mask`` (20,) for models with a NIE.
+movable objects visible within reach, and for models with a NIE what its
+keypoints are computed from (:mod:`rl.nie_inputs` does that, batched, on the
+learner's device; ``nie_inputs.add_keypoints`` gives ``keypoints`` (20,8,3) and
+``keypoint_mask`` (20,)): ``object_ids`` (H,W) int16, the id of the visible
+object at each pixel (0 elsewhere), ``object_category`` (M,) the category
+index of each object slot (-1 for empty slots), ``object_poses`` (M,7)
+position and quaternion, ``camera_pose`` (4,4) world-from-camera and
+``intrinsics`` (4,) fx, fy, cx, cy, with M = ``max_objects``. The NIE's ground
+truth for a step follows from the observation before and the one after
+(``info["final_obs"]`` of a vector env where the episode ended).
 
 Rewards (DESIGN.md): ObsNav: decrease of the static geodesic distance agent ->
 target, -0.01 per step, +0.5 when a push opens a path to the target, -0.5 when
@@ -39,8 +47,8 @@ Registered with gymnasium when ``rl`` is imported: ``pushnav/ObsNav-v0`` and
 - ``world``: a ``WorldConfig`` or a dict of overrides (as ``conf/world``).
 - ``max_steps`` (500): the episode is truncated after this many steps (the
   registration adds no ``TimeLimit``).
-- ``segmentation``, ``keypoints``: add those observations (and the NIE's
-  ground truth ``nie_target`` / ``nie_pushed_slot`` in ``info``).
+- ``segmentation``, ``keypoints``: add those observations (``keypoints``: the
+  inputs of the keypoints, see above); ``max_objects`` (16): object slots.
 - ``shuffle`` (True): episodes in a seeded random order; False: file order.
 - ``render_mode``: None or ``"rgb_array"`` (the agent's RGB view).
 """
@@ -53,14 +61,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import torch
 from gymnasium import spaces
 
-from nie_models.keypoints import extract_keypoints, target_keypoints
 from rl.metrics import EpisodeTracker
-from rl.tasks import EpisodeSpec, load_episode
+from rl.tasks import TASKS, EpisodeSpec, load_episode
 from sim.actions import Action
-from sim.catalog import CATEGORIES
+from sim.catalog import CATEGORIES, NUM_CATEGORIES
 from sim.config import WorldConfig, world_config_from
 from sim.world import World
 
@@ -79,9 +85,10 @@ class InteractiveNavEnv(gym.Env):
         shuffle: bool = True,
         render_mode: str | None = None,
         resolution: int | None = None,
+        max_objects: int = 16,
     ):
-        if task not in ("obsnav", "objplace"):
-            raise ValueError(f"task={task!r}; valid tasks: obsnav, objplace")
+        if task not in TASKS:
+            raise ValueError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode={render_mode!r}; valid: None, {', '.join(self.metadata['render_modes'])}")
         if isinstance(episodes, (str, Path)):
@@ -93,6 +100,8 @@ class InteractiveNavEnv(gym.Env):
         wrong = {e.task for e in episodes} - {task}
         if wrong:
             raise ValueError(f"episodes of task {sorted(wrong)} given to a {task} env")
+        if keypoints and (most := max(len(e.objects) for e in episodes)) > max_objects:
+            raise ValueError(f"episodes with {most} objects, beyond max_objects={max_objects}")
         config = world if isinstance(world, WorldConfig) else world_config_from(world or {})
         if resolution is not None:  # a copy: the caller's config stays as it was
             config = replace(config, camera=replace(config.camera, resolution=int(resolution)))
@@ -100,6 +109,7 @@ class InteractiveNavEnv(gym.Env):
         self.task, self.episodes, self.max_steps = task, list(episodes), max_steps
         self.shuffle, self.render_mode = shuffle, render_mode
         self.with_segmentation, self.with_keypoints = segmentation, keypoints
+        self.max_objects = max_objects
         res = config.camera.resolution
         space = {
             "rgb": spaces.Box(0, 255, (res, res, 3), np.uint8),
@@ -107,20 +117,17 @@ class InteractiveNavEnv(gym.Env):
             "goal": spaces.Box(np.array([0.0, -np.pi], np.float32), np.array([100.0, np.pi], np.float32)),
         }
         if task == "objplace":
-            space["category"] = spaces.Discrete(len(CATEGORIES) + 1)
+            space["category"] = spaces.Discrete(NUM_CATEGORIES + 1)
         if segmentation:
-            space["segmentation"] = spaces.Box(0, len(CATEGORIES), (res, res), np.uint8)
+            space["segmentation"] = spaces.Box(0, NUM_CATEGORIES, (res, res), np.uint8)
         if keypoints:
-            far = config.camera.far_m
-            space["keypoints"] = spaces.Box(-far, far, (len(CATEGORIES), 8, 3), np.float32)
-            space["keypoint_mask"] = spaces.MultiBinary(len(CATEGORIES))
+            space |= _keypoint_input_space(res, max_objects)
         self.observation_space = spaces.Dict(space)
         self.action_space = spaces.Discrete(len(Action))
         self._order: np.ndarray | None = None
         self._next = 0
         self.spec_now: EpisodeSpec | None = None
         self.tracker: EpisodeTracker | None = None
-        self._kp = self._kp_batch = None
 
     # --------------------------------------------------------------- API ----
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -142,22 +149,18 @@ class InteractiveNavEnv(gym.Env):
                 f"episode {self.spec_now.episode_id} does not rebuild ({err}); episode files made before "
                 "rl.episodes checked this can hold such episodes: regenerate them with `python -m rl.episodes`"
             ) from err
-        self._kp = self._kp_batch = None
         self.tracker = EpisodeTracker(self.world, self.spec_now)
         obs = self._observation()
         return obs, {"episode_id": self.spec_now.episode_id, "scene": self.spec_now.scene}
 
     def step(self, action):
         action = Action(int(action))
-        kp_before = self._kp
         result = self.world.step(action)
         reward, terminated, tracked = self.tracker.step(action, result)
         info = self._outcome(result) | tracked
         truncated = not terminated and self.tracker.steps >= self.max_steps
         if terminated or truncated:
             info["metrics"] = self.tracker.metrics()
-        if self.with_keypoints:
-            info["nie_target"], info["nie_pushed_slot"] = self._nie_target(kp_before, result)
         obs = self._observation(result.object_visible)
         return obs, float(reward), bool(terminated), bool(truncated), info
 
@@ -198,46 +201,36 @@ class InteractiveNavEnv(gym.Env):
         if self.with_segmentation or self.with_keypoints:
             if visible is None:
                 visible = w.visible_objects(o)
-            cats = np.zeros(len(w.objects) + 1, dtype=np.uint8)
-            cats[1:] = [CATEGORIES.index(x.category) + 1 for x in w.objects]
-            cats[1:][~visible] = 0
+            ids = np.where(np.append(False, visible)[o.segmentation], o.segmentation, 0)  # visible objects only
             if self.with_segmentation:
-                obs["segmentation"] = cats[o.segmentation]
+                obs["segmentation"] = w.category_map(ids).astype(np.uint8)
             if self.with_keypoints:
-                self._kp, self._kp_batch = self._keypoints(o, visible)
-                obs["keypoints"] = self._kp["points"][0].numpy().copy()
-                obs["keypoint_mask"] = self._kp["mask"][0].numpy().astype(np.int8)
+                obs |= self._keypoint_inputs(ids)
         return obs
 
-    def _keypoints(self, o, visible):
-        """Keypoints of the current view (a batch of one for nie_models.keypoints)."""
-        w = self.world
-        n = len(w.objects)
+    def _keypoint_inputs(self, ids: np.ndarray) -> dict:
+        """What the NIE's keypoints (and their ground truth) are computed from, objects in fixed slots."""
+        w, m = self.world, self.max_objects
+        category = np.full(m, -1, np.int8)
+        category[: len(w.objects)] = [CATEGORIES.index(x.category) for x in w.objects]
+        poses = np.zeros((m, 7))
+        poses[: len(w.objects)] = w.object_poses()
         K = w.intrinsics
-        batch = {
-            "segmentation": torch.from_numpy(o.segmentation.astype(np.int64))[None],
-            "depth": torch.from_numpy(o.depth)[None, None],
-            "intrinsics": torch.tensor([[K.fx, K.fy, K.cx, K.cy]], dtype=torch.float64),
-            "object_id": torch.arange(1, n + 1)[None],
-            "object_category": torch.tensor([[CATEGORIES.index(x.category) for x in w.objects]]),
-            "object_mask": torch.ones(1, n, dtype=torch.bool),
-            "visible_before": torch.from_numpy(visible)[None],
-            "camera_before": torch.from_numpy(w.camera_pose)[None],
-            "pose_before": torch.from_numpy(w.object_poses())[None],
+        return {
+            "object_ids": ids.astype(np.int16),
+            "object_category": category,
+            "object_poses": poses,
+            "camera_pose": w.camera_pose,
+            "intrinsics": np.array([K.fx, K.fy, K.cx, K.cy]),
         }
-        return extract_keypoints(batch), batch
 
-    def _nie_target(self, kp_before, result):
-        """Ground truth for the NIE on the transition just made (never across episodes)."""
-        if kp_before is None:
-            return np.zeros((len(CATEGORIES), 8, 3), np.float32), -1
-        kp, batch = kp_before, self._kp_batch
-        batch = dict(batch) | {
-            "camera_after": torch.from_numpy(result.camera)[None],
-            "pose_after": torch.from_numpy(result.object_poses)[None],
-        }
-        target = target_keypoints(batch, kp)[0].numpy()
-        pushed = -1
-        if result.pushed_object is not None:
-            pushed = CATEGORIES.index(self.world.objects[result.pushed_object - 1].category)
-        return target, pushed
+
+def _keypoint_input_space(resolution: int, max_objects: int) -> dict:
+    extent = 1e3  # metres: far beyond any scene (poses and camera translations)
+    return {
+        "object_ids": spaces.Box(0, max_objects, (resolution, resolution), np.int16),
+        "object_category": spaces.Box(-1, NUM_CATEGORIES - 1, (max_objects,), np.int8),
+        "object_poses": spaces.Box(-extent, extent, (max_objects, 7), np.float64),
+        "camera_pose": spaces.Box(-extent, extent, (4, 4), np.float64),
+        "intrinsics": spaces.Box(0.0, 1e5, (4,), np.float64),
+    }

@@ -18,17 +18,14 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import signal
-import sys
 from collections import deque
 from dataclasses import MISSING, asdict, fields, replace
 from pathlib import Path
 
-import hydra
-from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-import collect.config  # noqa: F401  (resolvers)
-from cli import CONF_DIR
+import rl.config  # noqa: F401  (registers the schema conf/episodes.yaml composes)
+from cli import hydra_command
 from data.atomic import write_json_atomic, write_text_atomic
 from rl.tasks import EPISODES_VERSION, TASKS, EpisodeSpec, GenerationConfig, episode_id, generate_episode
 from sim.config import WorldConfig
@@ -36,8 +33,7 @@ from sim.scenes import resolve_scenes
 from sim.seeding import stable_rng
 from sim.world import World
 
-PAPER_COUNTS = {"train": 10000, "val": 2500, "test": 2500}
-OmegaConf.register_new_resolver("paper_count", lambda split: PAPER_COUNTS.get(split, 100), replace=True)
+PAPER_COUNTS = {"train": 10000, "val": 2500, "test": 2500}  # count=null means these
 
 
 def generate(
@@ -218,36 +214,19 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="episodes", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    c = OmegaConf.to_container(cfg, resolve=True)
-    try:
-        gen = GenerationConfig(**c["generation"])
-        episodes, skipped = generate(
-            c["task"],
-            c["split"],
-            c["scenes"],
-            c["count"],
-            c["seed"],
-            gen,
-            c["resolution"],
-            c["progress"],
-            c["workers"],
-        )
-    except (ValueError, RuntimeError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
-    meta = {
-        "task": c["task"],
-        "split": c["split"],
-        "scenes": c["scenes"],
-        "seed": c["seed"],
-        "skipped_seeds": skipped,
-        "generation": asdict(gen),
-    }
-    path = write(Path(c["out"]), c["split"], episodes, meta)
-    print(f"wrote {len(episodes)} {c['task']} {c['split']} episodes to {path} ({skipped} seeds gave none)")
+def _episodes_job(c: dict) -> None:
+    task, split = c["task"]["name"], c["split"]
+    count = PAPER_COUNTS.get(split, 100) if c["count"] is None else c["count"]
+    gen = GenerationConfig(**c["generation"])
+    episodes, skipped = generate(
+        task, split, c["scenes"], count, c["seed"], gen, c["resolution"], c["progress"], c["workers"]
+    )
+    meta = {"task": task, "split": split, "scenes": c["scenes"], "seed": c["seed"], "skipped_seeds": skipped}
+    path = write(Path(c["out"]), split, episodes, meta | {"generation": asdict(gen)})
+    print(f"wrote {len(episodes)} {task} {split} episodes to {path} ({skipped} seeds gave none)")
 
+
+main = hydra_command("episodes", _episodes_job, errors=(ValueError, OSError, RuntimeError))
 
 if __name__ == "__main__":
     main()

@@ -1,7 +1,8 @@
 """``python -m rl.eval run=DIR``: SR, FDT and SPL of a trained policy on a split.
 
-Runs the policy on the split's episodes (test by default, never val in its
-place), one at a time, and writes ``DIR/eval_<split>.json`` (overall and per
+Runs the policy (``policy.pt``, or ``checkpoint.pt`` while the run is still
+training: one format, rl.checkpoint) on the split's episodes (test by
+default, never val in its place), one at a time, on ``device``, and writes ``DIR/eval_<split>.json`` (overall and per
 scene) and ``DIR/videos/<episode>.mp4`` (H.264) for the first few: the agent's view
 beside a top-down map with its trajectory, the target and the objects.
 """
@@ -10,59 +11,43 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 import av
 import cv2
-import hydra
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch.distributions import Categorical
 
-from cli import CONF_DIR
+from cli import hydra_command
 from data.atomic import atomic_path
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
+from rl import checkpoint
+from rl.config import device_from
 from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
-from rl.ppo import to_tensors
-from rl.tasks import TASKS
-from rl.train import make_policy, model_name
-from sim.show import top_down
+from rl.rollout import observe
+from sim.actions import Action
+from sim.draw import top_down
 
 SCALE = 60.0  # pixels per metre in the top-down map
 
 
 class RandomPolicy:
-    """Uniform over the 10 actions: the floor every learned policy must clear."""
+    """Uniform over the actions: the floor every learned policy must clear (evaluate seeds its draws)."""
 
-    def __init__(self, seed: int = 0):
-        self.generator = torch.Generator().manual_seed(seed)
+    nie = None  # no engine: the env sends no keypoint inputs
+
+    def __init__(self, task: str, resolution: int, device: torch.device | str = "cpu"):
+        self.config = PolicyConfig(resolution=resolution, task=task)  # what it needs from the env: nothing extra
+        self.device = torch.device(device)
 
     def initial_state(self, batch: int) -> torch.Tensor:
-        return torch.zeros(1, batch, 1)
+        return torch.zeros(1, batch, 1, device=self.device)
 
     def __call__(self, obs, state, starts):
-        return torch.zeros(1, 10), None, state, {}
-
-
-def load_policy(run: Path) -> tuple[ActorCritic, dict]:
-    """The final policy of a run, or its latest checkpoint while it is still training."""
-    path = run / "policy.pt"
-    if not path.exists():
-        path = run / "checkpoint.pt"
-    if not path.exists():
-        raise FileNotFoundError(f"{run}: no policy.pt or checkpoint.pt; train with `python -m rl.train out={run}`")
-    blob = torch.load(path, weights_only=False)
-    policy = (
-        make_policy(blob["config"])
-        if "policy_config" not in blob
-        else ActorCritic(PolicyConfig(**blob["policy_config"]))
-    )
-    policy.load_state_dict(blob["policy"])
-    return policy.eval(), blob["config"]
+        return torch.zeros(1, len(Action), device=self.device), None, state, {}
 
 
 def _frame(env: InteractiveNavEnv, obs: dict, trail: list, size: int = 320) -> np.ndarray:
@@ -102,7 +87,7 @@ def _write_video(path: Path, frames: list[np.ndarray], fps: int = 4) -> None:
 
 @torch.no_grad()
 def evaluate(
-    policy: ActorCritic,
+    policy: ActorCritic | RandomPolicy,
     env: InteractiveNavEnv,
     count: int,
     videos: int = 0,
@@ -112,19 +97,20 @@ def evaluate(
 ) -> dict:
     """Run ``count`` episodes; returns {'overall': means, 'per_scene': ..., 'episodes': [...]}."""
     torch.manual_seed(seed)
+    device = policy.initial_state(1).device
     results = []
     for k in range(min(count, len(env.episodes))):
         obs, _ = env.reset(seed=seed + k, options={"episode": k})
-        state, start = policy.initial_state(1), torch.ones(1)
+        state, start = policy.initial_state(1), torch.ones(1, device=device)
         frames, trail = [], []
         while True:
             a = env.world.agent_pose
             trail.append((a.x, a.y))
             if k < videos:
                 frames.append(_frame(env, obs, trail))
-            batch = {key: v[None] for key, v in to_tensors(obs).items()}
+            batch = observe({key: np.asarray(v)[None] for key, v in obs.items()}, device, policy.nie is not None)
             logits, _, state, _ = policy(batch, state, start[None])
-            start = torch.zeros(1)
+            start = torch.zeros(1, device=device)
             action = int(logits.argmax(-1)) if greedy else int(Categorical(logits=logits).sample())
             obs, _, term, trunc, info = env.step(action)
             if term or trunc:
@@ -154,55 +140,54 @@ def trained_runs(folder: Path) -> list[str]:
     """The folders in ``folder`` that hold a policy to evaluate."""
     if not folder.is_dir():
         return []
-    return sorted(str(d) for d in folder.iterdir() if (d / "policy.pt").exists() or (d / "checkpoint.pt").exists())
+    return sorted(str(d) for d in folder.iterdir() if any((d / f).exists() for f in checkpoint.FILES))
 
 
 def check_config(cfg: dict) -> None:
-    """Refuse, in one line naming the valid choices, a run or task that cannot be evaluated."""
-    if cfg["task"] not in TASKS:
-        raise ValueError(f"task={cfg['task']!r}; valid: {', '.join(TASKS)}")
+    """Refuse, in one line naming the valid choices, a run that cannot be evaluated."""
     run = cfg["run"]
     if not run:
         raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
-    if run != "random" and not any((Path(run) / f).exists() for f in ("policy.pt", "checkpoint.pt")):
+    if run != "random" and not any((Path(run) / f).exists() for f in checkpoint.FILES):
         runs = trained_runs(Path(run).parent)
         valid = ", ".join(runs[:8] + ["..."] * (len(runs) > 8) + ["random"])
-        raise FileNotFoundError(f"run={run}: no policy.pt or checkpoint.pt there; valid runs: {valid}")
+        raise FileNotFoundError(f"run={run}: no {' or '.join(checkpoint.FILES)} there; valid runs: {valid}")
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="rl_eval", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    cli(OmegaConf.to_container(cfg, resolve=True))
+def policy_to_evaluate(cfg: dict, device: torch.device) -> tuple[ActorCritic | RandomPolicy, str, Path, dict]:
+    """(policy, task, the run folder to write into, the world it was trained in)."""
+    if cfg["run"] == "random":
+        task = cfg["task"]["name"]
+        policy = RandomPolicy(task, cfg["resolution"], device)
+        return policy, task, Path(cfg["out"] or f"runs/rl/{task}-random"), {}
+    run = Path(cfg["run"])
+    policy, train_cfg = checkpoint.load_policy(checkpoint.policy_file(run), device)
+    return policy, train_cfg["task"]["name"], run, train_cfg["world"]
 
 
-def cli(cfg: dict) -> None:
-    """Evaluate and print the results; a setting that cannot work exits with code 2 and one line on stderr."""
-    try:
-        check_config(cfg)
-        if cfg["run"] == "random":
-            task = cfg["task"]
-            run = Path(cfg["out"] or f"runs/rl/{task}-random")
-            policy = RandomPolicy(cfg["seed"])
-            train_cfg = {"task": task, "model": "rgbd", "resolution": cfg["resolution"]}
-        else:
-            run = Path(cfg["run"])
-            policy, train_cfg = load_policy(run)
-            task = train_cfg["task"]
-        path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"
-        episodes = load_episodes(path, task)
-        model = model_name(train_cfg)
-        world = {"camera": {"resolution": train_cfg["resolution"]}}
-        env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **zoo.needs(model))
-        run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
-        result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+def run_eval(cfg: dict) -> tuple[dict, Path]:
+    """Evaluate as ``cfg`` says; returns the results and the file they were written to."""
+    check_config(cfg)
+    device = device_from(cfg["device"])
+    policy, task, run, world = policy_to_evaluate(cfg, device)
+    path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"
+    episodes = load_episodes(path, task)
+    world = world | {"camera": world.get("camera", {}) | {"resolution": policy.config.resolution}}
+    needs = zoo.needs(policy.config)
+    env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **needs)
+    run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
+    result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])
     result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run)}
-    (run / f"eval_{cfg['split']}.json").write_text(json.dumps(result, indent=2) + "\n")
+    out = run / f"eval_{cfg['split']}.json"
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    return result, out
+
+
+def _eval_job(cfg: dict) -> None:
+    result, path = run_eval(cfg)
     o = result["overall"]
     print(
-        f"{run} on {cfg['split']} ({o['episodes']} episodes): SR {100 * o['success']:.1f} %, "
+        f"{result['run']} on {cfg['split']} ({o['episodes']} episodes): SR {100 * o['success']:.1f} %, "
         f"FDT {o['fdt']:.3f} m, SPL {100 * o['spl']:.1f} %"
     )
     for s, r in result["per_scene"].items():
@@ -210,8 +195,10 @@ def cli(cfg: dict) -> None:
             f"  {s}: SR {100 * r['success']:.1f} %, FDT {r['fdt']:.3f} m, SPL {100 * r['spl']:.1f} % ({r['episodes']})"
         )
     if math.isfinite(o["fdt"]):
-        print(f"wrote {run / ('eval_' + cfg['split'] + '.json')} and {cfg['videos']} videos in {run / 'videos'}")
+        print(f"wrote {path} and {cfg['videos']} videos in {path.parent / 'videos'}")
 
+
+main = hydra_command("rl_eval", _eval_job)
 
 if __name__ == "__main__":
     main()

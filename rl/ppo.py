@@ -1,4 +1,4 @@
-"""Recurrent PPO, CleanRL-style: a rollout buffer, GAE, and the update.
+"""Recurrent PPO, CleanRL-style: GAE and the update over a collected :class:`~rl.rollout.Rollout`.
 
 Sequences stay whole: a minibatch is a group of environments with all their
 T steps, replayed through the GRU from the state it had at the start of the
@@ -8,6 +8,7 @@ rollout, with the memory reset wherever an episode started. The NIE loss
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,65 +18,65 @@ from torch.distributions import Categorical
 
 from nie_models.nie import nie_loss
 from nie_models.policy import ActorCritic
+from rl.rollout import Rollout
 
 
 @dataclass
 class PPOConfig:
+    """The paper's PPO hyperparameters (its 80 envs and 10M steps are rl.train settings)."""
+
     rollout: int = 30
     epochs: int = 3
-    num_minibatches: int = 2
+    num_minibatches: int = 2  # groups of envs; sequences stay whole
     clip: float = 0.1
     value_coef: float = 0.5
     entropy_coef: float = 0.01
-    lr: float = 3e-4
+    lr: float = 3e-4  # decays linearly to 0
     gamma: float = 0.99
     gae_lambda: float = 0.95
     max_grad_norm: float = 0.5
 
 
-def to_tensors(obs: dict) -> dict:
-    return {k: torch.as_tensor(np.asarray(v)) for k, v in obs.items()}
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    dones: torch.Tensor,
+    final_values: torch.Tensor,
+    next_value: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Advantages and returns, (T, N) each.
+
+    ``dones[t]``: the episode ended at step t (terminated or truncated), which
+    cuts the bootstrap from the next step (another episode). ``final_values[t]``:
+    V(final observation) where the episode was truncated by the step limit, 0
+    elsewhere: a truncated episode still had a future, a terminated one had none.
+    ``next_value``: V of the observation after the last step.
+    """
+    steps = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    last = torch.zeros_like(next_value)
+    for t in reversed(range(steps)):
+        next_v = next_value if t == steps - 1 else values[t + 1]
+        nonterminal = 1.0 - dones[t]
+        delta = rewards[t] + gamma * next_v * nonterminal + gamma * final_values[t] - values[t]
+        last = delta + gamma * lam * nonterminal * last
+        adv[t] = last
+    return adv, adv + values
 
 
-class Rollout:
-    """T steps of N environments."""
-
-    def __init__(self, T: int, N: int, obs: dict, hidden: int):
-        self.T, self.N = T, N
-        self.obs = {k: torch.zeros((T, N, *v.shape[1:]), dtype=v.dtype) for k, v in obs.items()}
-        self.actions = torch.zeros(T, N, dtype=torch.long)
-        self.logprobs = torch.zeros(T, N)
-        self.rewards = torch.zeros(T, N)
-        self.starts = torch.zeros(T, N)
-        self.values = torch.zeros(T, N)
-        self.nie_target = None
-        self.h0 = torch.zeros(1, N, hidden)
-
-    def add(self, t: int, obs: dict, start, action, logprob, value, reward) -> None:
-        for k, v in obs.items():
-            self.obs[k][t] = v
-        self.starts[t] = start
-        self.actions[t], self.logprobs[t], self.values[t], self.rewards[t] = action, logprob, value, reward
-
-    def add_nie(self, t: int, target: np.ndarray, pushed: np.ndarray) -> None:
-        if self.nie_target is None:
-            self.nie_target = torch.zeros(self.T, self.N, *target.shape[1:])
-            self.nie_pushed = torch.full((self.T, self.N), -1, dtype=torch.long)
-        self.nie_target[t] = torch.as_tensor(target)
-        self.nie_pushed[t] = torch.as_tensor(pushed)
-
-    def advantages(self, next_value: torch.Tensor, next_start: torch.Tensor, gamma: float, lam: float):
-        """GAE; an episode start at t+1 cuts the bootstrap from t."""
-        adv = torch.zeros(self.T, self.N)
-        last = torch.zeros(self.N)
-        for t in reversed(range(self.T)):
-            nonterminal = 1.0 - (next_start if t == self.T - 1 else self.starts[t + 1])
-            next_v = next_value if t == self.T - 1 else self.values[t + 1]
-            delta = self.rewards[t] + gamma * next_v * nonterminal - self.values[t]
-            last = delta + gamma * lam * nonterminal * last
-            adv[t] = last
-        self.adv, self.returns = adv, adv + self.values
-        return adv
+def advantages(rollout: Rollout, cfg: PPOConfig) -> None:
+    """GAE over a collected rollout: sets ``rollout.adv`` and ``rollout.returns``."""
+    rollout.adv, rollout.returns = gae(
+        rollout.rewards,
+        rollout.values,
+        rollout.dones,
+        rollout.final_values,
+        rollout.next_value,
+        cfg.gamma,
+        cfg.gae_lambda,
+    )
 
 
 def minibatch(rollout: Rollout, envs: torch.Tensor) -> dict:
@@ -92,6 +93,7 @@ def minibatch(rollout: Rollout, envs: torch.Tensor) -> dict:
         "logprobs": flat(rollout.logprobs),
         "adv": flat(rollout.adv),
         "returns": flat(rollout.returns),
+        "nie_features": None if rollout.nie_features is None else flat(rollout.nie_features),
     }
     if rollout.nie_target is not None:
         mb["nie_target"], mb["nie_pushed"] = flat(rollout.nie_target), flat(rollout.nie_pushed)
@@ -99,7 +101,8 @@ def minibatch(rollout: Rollout, envs: torch.Tensor) -> dict:
 
 
 def losses(model: ActorCritic, mb: dict, cfg: PPOConfig) -> dict:
-    logits, values, _, aux = model(mb["obs"], mb["h0"], mb["starts"])
+    logits, values, _, aux = model(mb["obs"], mb["h0"], mb["starts"], mb.get("nie_features"))
+    logits, values = logits.float(), values.float()  # the losses in float32, also under bf16 autocast
     dist_ = Categorical(logits=logits)
     logprob = dist_.log_prob(mb["actions"])
     ratio = (logprob - mb["logprobs"]).exp()
@@ -132,16 +135,30 @@ def losses(model: ActorCritic, mb: dict, cfg: PPOConfig) -> dict:
     return out
 
 
+def autocast(device: torch.device, amp: str):
+    """The learner's forward passes in bfloat16 with ``amp="bf16"``; float32 with ``"none"``."""
+    if amp == "none":
+        return contextlib.nullcontext()
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16)
+
+
 def update(
-    model: ActorCritic, optimizer: torch.optim.Optimizer, rollout: Rollout, cfg: PPOConfig, rng: np.random.Generator
+    model: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    rollout: Rollout,
+    cfg: PPOConfig,
+    rng: np.random.Generator,
+    amp: str = "none",
 ) -> dict:
     """Epochs of minibatch updates over whole sequences; returns mean losses."""
     n_mb = max(1, min(cfg.num_minibatches, rollout.N))
     stats: dict[str, list] = {}
     params = [p for p in model.parameters() if p.requires_grad]
+    device = rollout.actions.device
     for _ in range(cfg.epochs):
         for envs in np.array_split(rng.permutation(rollout.N), n_mb):
-            out = losses(model, minibatch(rollout, torch.as_tensor(envs)), cfg)
+            with autocast(device, amp):  # forward only: backward runs in the dtypes the forward chose
+                out = losses(model, minibatch(rollout, torch.as_tensor(envs, device=device)), cfg)
             optimizer.zero_grad()
             out["total"].backward()
             if dist.is_available() and dist.is_initialized():  # decentralised PPO: average gradients
@@ -152,5 +169,6 @@ def update(
             torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
             optimizer.step()
             for k, v in out.items():
-                stats.setdefault(k, []).append(float(v.detach()))
-    return {k: float(np.mean(v)) for k, v in stats.items()}
+                stats.setdefault(k, []).append(v.detach())
+    # one device-to-host copy per loss at the end, not a sync after every minibatch
+    return {k: float(torch.stack(v).double().mean()) for k, v in stats.items()}

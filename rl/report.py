@@ -13,28 +13,38 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 
+from cli import run_main
+from nie_models import zoo
+from rl.config import config_group
+from rl.tasks import TASKS
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-# Row order and names of the paper's tables.
-METHODS = {
-    "rgbd": "PPO",
-    "rgbd_s": "RGB-D-S",
-    "rgbd_k": "RGB-D-K",
-    "cpca": "CPC|A",
-    "nie": "NIE",
-    "nie-scratch": "NIE",
-    "nie-pretrained": "NIE (pretrained)",
-    "nie_no_vo": "NIE w/o VO",
-    "nie_alpha1": "NIE 1xL",
-    "nie_alpha10": "NIE 10xL",
-}
+
+def method_label(method: str) -> str:
+    """A run's row name in the tables, from its folder name's method part: ``<model>[-<nie>]``.
+
+    The model's label (conf/model) and, for ``+nie=...`` runs, the nie option's
+    (conf/nie): ``nie-pretrained`` is "NIE (pretrained)". Unknown methods keep their key.
+    """
+    model, _, nie = method.partition("-")
+    if model not in zoo.model_names():
+        return method
+    label = zoo.zoo_model(model).label
+    extra = config_group("nie").get(nie, {}).get("label") if nie else None
+    return f"{label} ({extra})" if extra else label
+
+
+def method_order(methods) -> list[str]:
+    """The paper's row order (the zoo's), each model's +nie=... runs after it; unknown methods last."""
+    rows = {name: k for k, name in enumerate(zoo.model_names())}
+    return sorted(methods, key=lambda m: (rows.get(m.partition("-")[0], len(rows)), m))
 
 
 def _read_curve(path: Path):
@@ -104,9 +114,8 @@ def _cells(results: list[dict]) -> list[str]:
 
 
 def write_tables(table: dict, out: Path, split: str) -> str:
-    methods = [m for m in METHODS if any(m in t for t in table.values())]
-    methods += sorted({m for t in table.values() for m in t} - set(methods))
-    tasks = [t for t in ("obsnav", "objplace") if t in table]
+    methods = method_order({m for t in table.values() for m in t})
+    tasks = [t for t in TASKS if t in table]
     head = "| method | " + " | ".join(f"{t} SR % | {t} FDT m | {t} SPL % | runs" for t in tasks) + " |"
     lines = [f"Results on the {split} split (means over runs; SR of each run in brackets)", ""]
     lines += [head, "|---|" + "---|" * (4 * len(tasks))]
@@ -116,8 +125,8 @@ def write_tables(table: dict, out: Path, split: str) -> str:
         for t in tasks:
             results = table[t].get(m)
             cells += [*_cells(results), str(len(results))] if results else ["", "", "", "0"]
-        lines.append(f"| {METHODS.get(m, m)} | " + " | ".join(cells) + " |")
-        rows.append([METHODS.get(m, m), *cells])
+        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
+        rows.append([method_label(m), *cells])
     text = "\n".join(lines) + "\n"
     out.mkdir(parents=True, exist_ok=True)
     (out / f"table_{split}.md").write_text(text)
@@ -138,8 +147,7 @@ def main(argv=None) -> int:
     table = gather(runs, args.split)
     if not table:
         where = ", ".join(f"{r}/*/eval_{args.split}.json" for r in runs)
-        print(f"error: no {where}; run `python -m rl.eval run=DIR` first", file=sys.stderr)
-        return 2
+        raise FileNotFoundError(f"no {where}; run `python -m rl.eval run=DIR` first")
     print(write_tables(table, out, args.split))
     curves: dict[str, list[Path]] = {}
     for r in runs:  # the same run name in several folders: one curve, their mean
@@ -152,4 +160,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main)

@@ -21,9 +21,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from collect.episode import split_variants
 from sim.actions import PUSH_DIRECTIONS, Action
-from sim.catalog import CATEGORIES
+from sim.catalog import CATEGORIES, split_variants
 from sim.scenes import scene_spec
 from sim.world import World
 
@@ -61,7 +60,7 @@ class GenerationConfig:
     # start-target geodesic (ObsNav) / object-target straight-line distance (ObjPlace)
     min_distance_m: float = 2.0
     max_distance_m: float = 6.0
-    max_obstacles: int = 4
+    max_obstacles: int = 6  # the README's episodes were made with 6
     search_depth: int = 2  # pushes the solvability search may chain
     search_cells: int = 6  # agent cells tried around each object
     tries: int = 40

@@ -14,7 +14,8 @@ from gymnasium.utils.env_checker import check_env
 from nie_models import zoo
 from rl.env import InteractiveNavEnv
 from rl.metrics import EpisodeTracker
-from rl.ppo import PPOConfig, Rollout, losses, minibatch, to_tensors, update
+from rl.ppo import PPOConfig, advantages, losses, minibatch, update
+from rl.rollout import collect_rollout, reset
 from rl.tasks import EpisodeSpec, GenerationConfig, generate_objplace, generate_obsnav, load_episode, pushes_to_open
 from sim.actions import Action
 from sim.config import WorldConfig
@@ -151,46 +152,48 @@ def test_success_and_fdt(sim):
     assert tracker.metrics()["fdt"] == pytest.approx(spec.shortest_path_m)
 
 
-def _rollout(policy, envs, T, n):
-    obs, _ = envs.reset(seed=0)
-    obs = to_tensors(obs)
-    roll = Rollout(T, n, obs, policy.config.hidden)
-    state, start = policy.initial_state(n), torch.ones(n)
-    for t in range(T):
-        with torch.no_grad():
-            logits, value, state, _ = policy(obs, state, start[None])
-        action = torch.distributions.Categorical(logits=logits).sample()
-        nxt, reward, term, trunc, _ = envs.step(action.numpy())
-        roll.add(
-            t,
-            obs,
-            start,
-            action,
-            torch.distributions.Categorical(logits=logits).log_prob(action),
-            value,
-            torch.as_tensor(reward, dtype=torch.float32),
-        )
-        obs, start = to_tensors(nxt), torch.as_tensor(np.logical_or(term, trunc), dtype=torch.float32)
-    with torch.no_grad():
-        _, nv, _, _ = policy(obs, state, start[None])
-    roll.advantages(nv, start, 0.99, 0.95)
-    return roll
+def sync_envs(episodes, n, max_steps=500, **needs):
+    return gym.vector.SyncVectorEnv(
+        [lambda: InteractiveNavEnv("obsnav", episodes, WORLD, max_steps, **needs)] * n,
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
 
 
 def test_one_ppo_update_lowers_the_clipped_loss_on_a_fixed_batch(obsnav_episodes):
     torch.manual_seed(0)
-    envs = gym.vector.SyncVectorEnv(
-        [lambda: InteractiveNavEnv("obsnav", obsnav_episodes, WORLD)] * 2,
-        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
-    )
+    envs = sync_envs(obsnav_episodes, 2)
     policy = zoo.build("rgbd", "obsnav", RES)
-    roll = _rollout(policy, envs, 8, 2)
+    roll, _, _, _ = collect_rollout(policy, envs, reset(envs, 0, policy, torch.device("cpu")), 8)
     cfg = PPOConfig(epochs=1, num_minibatches=1, lr=1e-3)
+    advantages(roll, cfg)
     mb = minibatch(roll, torch.arange(2))
     before = float(losses(policy, mb, cfg)["total"].detach())
     update(policy, torch.optim.Adam(policy.parameters(), lr=1e-4), roll, cfg, np.random.default_rng(0))
     after = float(losses(policy, mb, cfg)["total"].detach())
     assert after < before
+    envs.close()
+
+
+def test_a_truncated_episode_bootstraps_from_the_value_of_its_final_observation(obsnav_episodes):
+    """Episodes cut at 3 steps (actions never End: no termination); V(final obs) is kept where and only
+    where the step limit cut one, computed from the GRU state the episode had, and the NIE's ground truth
+    of that step comes from the final observation, not from the next episode's first."""
+    torch.manual_seed(0)
+    envs = sync_envs(obsnav_episodes, 2, max_steps=3, keypoints=True)
+    policy = zoo.build("nie", "obsnav", RES)
+    with torch.no_grad():
+        policy.actor.bias[Action.End] = -1e9  # no termination: every episode end is a truncation
+    carry = reset(envs, 0, policy, torch.device("cpu"))
+    roll, _, ended, _ = collect_rollout(policy, envs, carry, 7)
+    truncated = roll.dones.bool()
+    assert truncated[[2, 5]].all() and truncated.sum() == 4 and len(ended) == 4
+    assert (roll.final_values[truncated] != 0).all() and (roll.final_values[~truncated] == 0).all()
+    assert torch.equal(roll.starts[1:].bool(), truncated[:-1])  # the next episode starts the step after
+    # V(final obs) differs from V(the next episode's first obs, fresh memory), which GAE would otherwise use
+    assert not torch.allclose(roll.final_values[3], roll.values[3])
+    targets_ok = roll.nie_target.abs().sum(dim=(2, 3, 4)) > 0
+    assert targets_ok[truncated].any() or not roll.obs["keypoint_mask"][truncated].any()
+    envs.close()
 
 
 def test_gru_state_resets_at_episode_starts():
@@ -297,8 +300,12 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
         assert result["overall"]["episodes"] == 2 and set(result["per_scene"]) == {"bedroom_02"}
         assert 0 <= result["overall"]["spl"] <= result["overall"]["success"] <= 1
         assert len(list((out / "videos").glob("*.mp4"))) == 1
-    blob = torch.load(tmp_path / "nie" / "policy.pt", weights_only=False)
-    assert blob["policy_config"]["nie"] and blob["config"]["nie"]["freeze"] is True
+    from rl import checkpoint
+
+    final, resumable = (checkpoint.load(tmp_path / "nie" / f) for f in ("policy.pt", "checkpoint.pt"))
+    assert final["policy_config"]["nie"] and final["config"]["nie"]["freeze"] is True
+    assert final.keys() | {"training"} == resumable.keys() and "training" not in final  # one format
+    assert final["policy_config"] == resumable["policy_config"]
 
 
 def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys):
@@ -321,12 +328,12 @@ def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys)
     ]
     cfg = OmegaConf.to_container(compose("rl_train", [*base, "total_steps=20"]), resolve=True)
     train(cfg)
-    first = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    first = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["training"]
     assert first["update"] == 1 and first["global_step"] == 20
     cfg = OmegaConf.to_container(compose("rl_train", [*base, "total_steps=40"]), resolve=True)
     train(cfg)
     assert "resumed" in capsys.readouterr().out
-    second = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    second = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["training"]
     assert second["update"] == 2 and second["global_step"] == 40
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [r["update"] for r in rows] == ["1", "2"]  # one row per update, none repeated
@@ -337,13 +344,14 @@ def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys)
 
 
 def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
-    from nie_models.zoo import MODELS, main
+    from nie_models.zoo import main, model_names
     from rl.report import gather, write_tables
 
     assert main() == 0
     listing = capsys.readouterr().out
-    assert all(name in listing for name in MODELS)
-    for name in MODELS:  # every zoo model builds and runs a step
+    assert model_names()[:2] == ["rgbd", "rgbd_s"] and len(model_names()) == 8
+    assert all(name in listing for name in model_names())
+    for name in model_names():  # every zoo model builds and runs a step
         policy = zoo.build(name, "objplace", RES)
         obs = {
             "rgb": torch.zeros(2, RES, RES, 3, dtype=torch.uint8),
@@ -386,7 +394,7 @@ def test_a_frozen_engine_gives_the_same_features_from_the_rollout_cache():
         "keypoint_mask": (torch.rand(3, 20) > 0.5).to(torch.int8),
     }
     fresh, aux = policy.features(obs)
-    cached, _ = policy.features(obs | {"nie_summary": aux["nie_summary"]})
+    cached, _ = policy.features(obs, nie_features=aux["nie_summary"])
     torch.testing.assert_close(fresh, cached, rtol=0, atol=0)
     policy.nie.requires_grad_(True)  # a trained engine never uses the cache
     assert not policy.nie_frozen
@@ -410,7 +418,7 @@ def test_torchrun_decentralised_ppo_keeps_one_model(tmp_path, obsnav_episodes):
 
 
 def test_metrics_with_other_columns_are_kept_aside_not_appended_to(tmp_path):
-    from rl.train import METRICS_COLUMNS, open_metrics
+    from rl.run_log import METRICS_COLUMNS, open_metrics
 
     old = tmp_path / "metrics.csv"
     old.write_text("update,global_step,steps_per_s\n1,120,99.0\n")

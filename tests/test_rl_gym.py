@@ -10,8 +10,8 @@ from gymnasium.utils.env_checker import check_env
 
 from rl import ENV_IDS
 from rl.env import InteractiveNavEnv
+from rl.rollout import step_info
 from rl.tasks import EpisodeSpec, GenerationConfig, generate_objplace, generate_obsnav
-from rl.train import _step_info
 from sim.actions import Action
 from sim.config import WorldConfig
 from sim.world import World
@@ -100,7 +100,7 @@ def test_step_info_stacks_in_vector_envs(vector):
     assert infos["pushed_object"].tolist() == [1, -1]
     assert infos["pushed_category"].dtype == object and infos["pushed_category"].tolist() == ["Box", ""]
     _, _, _, _, infos = envs.step(np.array([Action.End, Action.LookDown]))  # env 0 ends; env 1 cannot look further down
-    assert _step_info(infos, "action_success", 2) == [True, False]  # env 0's from final_info, before its reset
-    assert _step_info(infos, "action_message", 2) == ["", "camera pitch limit reached"]
-    assert [m is not None for m in _step_info(infos, "metrics", 2)] == [True, False]
+    assert step_info(infos, "action_success", 2) == [True, False]  # env 0's from final_info, before its reset
+    assert step_info(infos, "action_message", 2) == ["", "camera pitch limit reached"]
+    assert [m is not None for m in step_info(infos, "metrics", 2)] == [True, False]
     envs.close()

@@ -10,8 +10,9 @@ from omegaconf import OmegaConf
 import rl.train
 from cli import compose
 from rl.episodes import write
+from rl.run_log import METRICS_COLUMNS, open_metrics
 from rl.tasks import GenerationConfig, generate_objplace
-from rl.train import METRICS_COLUMNS, open_metrics, train
+from rl.train import train
 from sim.config import WorldConfig
 from sim.world import World
 
@@ -65,7 +66,7 @@ def test_a_stopped_run_resumes_with_each_update_once(
     stop_in_update(monkeypatch, 4)
     with pytest.raises(KeyboardInterrupt):
         train(cfg)
-    assert torch.load(out / "checkpoint.pt", weights_only=False)["update"] == saved
+    assert torch.load(out / "checkpoint.pt", weights_only=False)["training"]["update"] == saved
     assert updates(out) == [1, 2, 3]  # update 3 logged, maybe after the checkpoint
     monkeypatch.undo()
     train(cfg)

@@ -1,5 +1,10 @@
-# +nie=scratch: the paper's joint training from scratch, L_PPO + alpha * L_NIE.
-name: scratch
-checkpoint: null
-freeze: false
-alpha: 3.0
+# @package _global_
+# +nie=scratch: the paper's joint training from scratch, L_PPO + alpha * L_NIE (alpha: model.nie_alpha).
+# It selects model=nie unless the command line names another NIE model (model=nie_alpha10 ...).
+defaults:
+  - override /model: nie
+nie:
+  name: scratch
+  label: null            # rl.report's tables: the model's label alone
+  checkpoint: null
+  freeze: false

@@ -1,0 +1,3 @@
+# ObjPlace: push a given object to a target point at least 2 m away.
+name: objplace
+label: ObjPlace

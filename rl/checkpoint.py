@@ -1,0 +1,56 @@
+"""One file format for a run's policy: ``policy.pt`` (the final one) and ``checkpoint.pt`` (resumable).
+
+Both hold the format tag, the run's resolved config, the policy's config
+(all ``ActorCritic`` needs to be rebuilt, without the zoo or a NIE file) and
+its weights; ``checkpoint.pt`` adds ``training``: the optimizer's state, the
+update and step reached, and the minibatch generator's state. ``rl.eval``
+reads either; ``rl.train`` resumes from ``checkpoint.pt``. Files are written to
+a temporary name and renamed, so a kill never leaves a broken one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from nie_models.policy import ActorCritic, PolicyConfig
+
+FORMAT = "pushnav-policy-1"
+FILES = ("policy.pt", "checkpoint.pt")  # what rl.eval looks for in a run, in this order
+
+
+def save(path: Path, policy: ActorCritic, config: dict, training: dict | None = None) -> None:
+    from data.atomic import atomic_path
+
+    blob = {"format": FORMAT, "config": config, "policy_config": policy.config.to_dict()}
+    blob["policy"] = {k: v.cpu() for k, v in policy.state_dict().items()}  # loads on any device
+    if training is not None:
+        blob["training"] = training
+    with atomic_path(path) as tmp:
+        torch.save(blob, tmp)
+
+
+def load(path: Path) -> dict:
+    """A policy file's contents (tensors on the CPU); one line saying why where it is not one."""
+    blob = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        found = blob.get("format", "none") if isinstance(blob, dict) else type(blob).__name__
+        raise ValueError(f"{path}: not a {FORMAT} file (format {found}; written by an older rl.train?): train it again")
+    return blob
+
+
+def load_policy(path: Path, device: torch.device | str = "cpu") -> tuple[ActorCritic, dict]:
+    """The policy a file holds, in eval mode on ``device``, and its run's config."""
+    blob = load(path)
+    policy = ActorCritic(PolicyConfig(**blob["policy_config"]))
+    policy.load_state_dict(blob["policy"])
+    return policy.to(device).eval(), blob["config"]
+
+
+def policy_file(run: Path) -> Path:
+    """A run's final policy, or its latest checkpoint while it is still training."""
+    for name in FILES:
+        if (run / name).exists():
+            return run / name
+    raise FileNotFoundError(f"{run}: no {' or '.join(FILES)}; train with `python -m rl.train out={run}`")

@@ -1,0 +1,168 @@
+"""The settings of ``rl.train``, ``rl.eval`` and ``rl.episodes``, each with its one default, and devices.
+
+``conf/rl_train.yaml``, ``conf/rl_eval.yaml`` and ``conf/episodes.yaml`` compose
+these schemas (registered with Hydra's ConfigStore when this module is
+imported) with the config groups ``task`` (``conf/task``), ``model``
+(``conf/model``, the zoo) and, added by ``+nie=...``, ``nie`` (``conf/nie``);
+the YAML files set nothing else. The nested settings are the dataclasses of
+the modules that use them: ``ppo.*`` :class:`rl.ppo.PPOConfig`,
+``generation.*`` :class:`rl.tasks.GenerationConfig`, ``model.*``
+:class:`nie_models.zoo.ZooModel` (``model.nie_config.*``
+:class:`nie_models.nie.NIEConfig`), ``world.*`` :class:`sim.config.WorldConfig`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, OmegaConf
+
+from cli import CONF_DIR
+from nie_models.zoo import ZooModel
+from rl.ppo import PPOConfig
+from rl.tasks import GenerationConfig
+from sim.config import WorldConfig
+
+VECTORS = ("sync", "async")
+AMP = ("none", "bf16")
+
+
+@dataclass
+class TaskConfig:
+    """``conf/task/<name>.yaml``: a task of rl.tasks."""
+
+    name: str = MISSING
+    label: str = MISSING  # as the paper's tables name it
+
+
+@dataclass
+class NIESource:
+    """``+nie=pretrained|scratch`` (``conf/nie``): where a NIE model's engine comes from.
+
+    Not the weight of L_NIE: that is the model's (``model.nie_alpha``), so that
+    ``model=nie_alpha10 +nie=scratch`` trains with alpha = 10.
+    """
+
+    # No defaults: each option (conf/nie/<name>.yaml) says all of it.
+    name: str = MISSING
+    label: str | None = MISSING  # in the tables: "<model label> (<label>)"; null: the model's label alone
+    checkpoint: str | None = MISSING  # train_nie's export; null: the engine starts from scratch
+    freeze: bool = MISSING  # keep the loaded engine as it is (its features are then cached per rollout)
+
+
+@dataclass
+class TrainConfig:
+    """Every setting of ``python -m rl.train`` (conf/rl_train.yaml composes it)."""
+
+    task: TaskConfig = field(default_factory=TaskConfig)
+    model: ZooModel = field(default_factory=ZooModel)
+    nie: NIESource | None = None
+    episodes: str = "episodes/${task.name}/train.jsonl"
+    resolution: int = 64  # world.camera.resolution follows it
+    num_envs: int = 4
+    vector: str = "async"  # async: one process per env; sync: all in this process
+    total_steps: int = 20_000
+    max_episode_steps: int = 500
+    seed: int = 0
+    device: str = "cpu"  # cpu | cuda | cuda:N: the policy, rollout buffers, NIE and keypoints
+    amp: str = "none"  # bf16: the learner's forward passes under bfloat16 autocast
+    torch_threads: int | None = None  # e.g. 1 when several runs share the cores
+    out: str | None = None  # default runs/rl/<task>-<model>[-<nie>]
+    checkpoint_every: int = 20  # PPO updates between checkpoints (and at the end)
+    checkpoint_every_s: float = 60.0  # and at least this often in seconds (and after the first update)
+    resume: bool = True  # continue from out/checkpoint.pt if it is there
+    progress: bool = True
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+
+
+@dataclass
+class EvalConfig:
+    """Every setting of ``python -m rl.eval`` (conf/rl_eval.yaml composes it)."""
+
+    run: str | None = None  # a folder written by rl.train, or "random"
+    task: TaskConfig = field(default_factory=TaskConfig)  # for run=random only (a trained run knows its task)
+    resolution: int = 64  # for run=random only
+    out: str | None = None  # for run=random only: where to write (default runs/rl/<task>-random)
+    split: str = "test"  # the test split by default (never val in its place)
+    episodes: str | None = None  # default episodes/<task>/<split>.jsonl
+    count: int = 100  # at most this many episodes (in file order)
+    videos: int = 3  # mp4s of the first episodes: agent view beside the top-down trajectory
+    greedy: bool = False  # true: argmax actions; false: sample (seeded)
+    seed: int = 0
+    max_episode_steps: int = 500
+    device: str = "cpu"  # cpu | cuda | cuda:N
+
+
+@dataclass
+class EpisodesConfig:
+    """Every setting of ``python -m rl.episodes`` (conf/episodes.yaml composes it)."""
+
+    task: TaskConfig = field(default_factory=TaskConfig)
+    split: str = "train"  # train | val | test: scenes (and object variants) of that split
+    scenes: Any = "all"  # scene names or groups, as for collect; only the split's scenes are used
+    count: int | None = None  # None: the paper's count for the split (rl.episodes.PAPER_COUNTS)
+    seed: int = 0
+    out: str = "episodes/${task.name}"
+    resolution: int = 64  # rendering for the solvability search only
+    generation: GenerationConfig = field(default_factory=GenerationConfig)
+    progress: bool = True
+    workers: int = 1  # processes; the output does not depend on it
+
+
+_store = ConfigStore.instance()
+_store.store(name="rl_train_schema", node=TrainConfig)
+_store.store(name="rl_eval_schema", node=EvalConfig)
+_store.store(name="episodes_schema", node=EpisodesConfig)
+
+
+def config_group(group: str) -> dict[str, dict]:
+    """The options of a config group in conf/ (``task``, ``model``, ``nie``) by name, as written."""
+    options = {}
+    for path in sorted((CONF_DIR / group).glob("*.yaml")):
+        node = OmegaConf.to_container(OmegaConf.load(path))
+        node.pop("defaults", None)
+        options[path.stem] = node.get(group, node) if group == "nie" else node  # nie files are @package _global_
+    return options
+
+
+def device_from(name: str) -> torch.device:
+    """``cpu``, ``cuda`` or ``cuda:N`` as a torch device; one line saying why not where it cannot work."""
+    match = re.fullmatch(r"cpu|cuda(?::(\d+))?", str(name))
+    if match is None:
+        raise ValueError(f"device={name!r}; valid: cpu, cuda, cuda:N")
+    if name == "cpu":
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise ValueError(f"device={name}: no CUDA device here (torch.cuda.is_available() is False); use device=cpu")
+    count = torch.cuda.device_count()
+    if match.group(1) is not None and int(match.group(1)) >= count:
+        raise ValueError(f"device={name}: this machine has {count} CUDA device(s), cuda:0 to cuda:{count - 1}")
+    return torch.device(name)
+
+
+def check_amp(amp: str, device: torch.device) -> None:
+    if amp not in AMP:
+        raise ValueError(f"amp={amp!r}; valid: {', '.join(AMP)}")
+    if amp == "bf16" and device.type == "cuda" and not torch.cuda.is_bf16_supported():
+        raise ValueError(f"amp=bf16: {torch.cuda.get_device_name(device)} has no bfloat16; use amp=none")
+
+
+def check_train_config(cfg: dict) -> torch.device:
+    """Refuse, in one line naming what is valid, settings that would fail later; returns the device."""
+    if cfg["vector"] not in VECTORS:
+        raise ValueError(f"vector={cfg['vector']!r}; valid: {', '.join(VECTORS)}")
+    for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every", "resolution"):
+        if cfg[key] < 1:
+            raise ValueError(f"{key}={cfg[key]!r}; must be an integer >= 1")
+    if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
+        raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+    if not cfg["checkpoint_every_s"] > 0:
+        raise ValueError(f"checkpoint_every_s={cfg['checkpoint_every_s']!r}; must be a number of seconds > 0")
+    device = device_from(cfg["device"])
+    check_amp(cfg["amp"], device)
+    return device

@@ -1,0 +1,57 @@
+"""The NIE's keypoints and their ground truth from env observations, batched, on the learner's device.
+
+The env sends what keypoints are computed from (``object_ids``, ``depth``,
+``intrinsics``, object slots and poses, the camera pose; see :mod:`rl.env`);
+computing them here, for all environments at once and on the policy's device,
+keeps that work out of the env processes (it was most of an env step) and on
+the GPU when there is one. The ground truth of a step needs the observation
+after it, of the same episode: the env's final observation where one ended.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from nie_models.keypoints import extract_keypoints, target_keypoints
+from sim.catalog import CATEGORIES
+
+KEYPOINT_INPUTS = ("object_ids", "object_category", "object_poses", "camera_pose", "intrinsics")
+
+
+def add_keypoints(obs: dict) -> dict:
+    """Adds ``keypoints`` (B,20,8,3), ``keypoint_mask`` (B,20) and ``keypoint_owner`` to a batch of tensors."""
+    category = obs["object_category"].long()
+    b, m = category.shape
+    present = category >= 0  # object_ids holds the visible objects only: present ones are all candidates
+    kp = extract_keypoints(
+        {
+            "segmentation": obs["object_ids"],
+            "depth": obs["depth"][..., 0],
+            "intrinsics": obs["intrinsics"],
+            "object_id": torch.arange(1, m + 1, device=category.device).expand(b, m),
+            "object_category": category.clamp_min(0),
+            "object_mask": present,
+            "visible_before": present,
+        }
+    )
+    obs["keypoints"], obs["keypoint_mask"], obs["keypoint_owner"] = kp["points"], kp["mask"], kp["owner"]
+    return obs
+
+
+def nie_targets(before: dict, after: dict) -> torch.Tensor:
+    """(B,20,8,3): where the keypoints of ``before`` (with :func:`add_keypoints`) are seen in ``after``."""
+    poses = {
+        "camera_before": before["camera_pose"],
+        "pose_before": before["object_poses"],
+        "camera_after": after["camera_pose"],
+        "pose_after": after["object_poses"],
+    }
+    kp = {"points": before["keypoints"], "mask": before["keypoint_mask"], "owner": before["keypoint_owner"]}
+    return target_keypoints(poses, kp)
+
+
+def pushed_slots(pushed_categories, device) -> torch.Tensor:
+    """(B,) the category slot of each env's pushed object, -1 where nothing was pushed."""
+    slots = [CATEGORIES.index(c) if c else -1 for c in pushed_categories]
+    return torch.as_tensor(np.array(slots, dtype=np.int64), device=device)

@@ -1,0 +1,125 @@
+"""The RL configs: every setting has exactly one default (in a dataclass), the YAML files compose;
+task, model and nie are config groups, and +nie=... never changes a model's alpha."""
+
+import dataclasses
+
+import pytest
+from omegaconf import MISSING, OmegaConf
+
+import rl.config  # noqa: F401  (registers the schemas)
+from cli import CONF_DIR, compose
+from nie_models import zoo
+from nie_models.nie import NIEConfig
+from nie_models.zoo import ZooModel
+from rl.config import EpisodesConfig, EvalConfig, NIESource, TaskConfig, TrainConfig
+from rl.ppo import PPOConfig
+from rl.report import method_label
+from rl.tasks import TASKS, GenerationConfig
+
+PRIMARY = {"rl_train.yaml": TrainConfig, "rl_eval.yaml": EvalConfig, "episodes.yaml": EpisodesConfig}
+GROUPS = {"model": ZooModel, "task": TaskConfig, "nie": NIESource}
+
+
+def defaults(schema, prefix="") -> dict:
+    """{dotted path: default} of every setting of a dataclass tree (MISSING where it has none)."""
+    out = {}
+    for f in dataclasses.fields(schema):
+        value = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if dataclasses.is_dataclass(value):
+            out |= defaults(type(value), f"{prefix}{f.name}.")
+        else:
+            out[f"{prefix}{f.name}"] = value
+    return out
+
+
+def leaves(node, prefix=""):
+    """(path, value) of what a YAML file sets itself: no interpolations, no Hydra keys."""
+    for key, value in node.items():
+        if not prefix and key in ("defaults", "hydra"):
+            continue
+        if isinstance(value, dict):
+            yield from leaves(value, f"{prefix}{key}.")
+        elif not (isinstance(value, str) and value.startswith("${")):
+            yield f"{prefix}{key}", value
+
+
+def raw(path):
+    return OmegaConf.to_container(OmegaConf.load(path))
+
+
+@pytest.mark.parametrize("name", sorted(PRIMARY))
+def test_the_primary_yaml_files_only_compose(name):
+    settings = defaults(PRIMARY[name])
+    doubled = [(p, v) for p, v in leaves(raw(CONF_DIR / name)) if p in settings]
+    assert not doubled, f"conf/{name} sets {doubled}: their one default is in {PRIMARY[name].__name__}"
+    assert raw(CONF_DIR / name)["defaults"][0] == f"{name.removesuffix('.yaml')}_schema"
+
+
+@pytest.mark.parametrize("group", sorted(GROUPS))
+def test_group_options_set_only_what_differs_from_the_default(group):
+    settings = defaults(GROUPS[group])
+    for path in sorted((CONF_DIR / group).glob("*.yaml")):
+        node = raw(path)
+        node = node.get("nie", {}) if group == "nie" else node  # nie options are @package _global_
+        copies = [(p, v) for p, v in leaves(node) if settings.get(p, MISSING) is not MISSING and settings[p] == v]
+        assert not copies, f"{path.relative_to(CONF_DIR)} repeats the defaults {copies}"
+        unknown = [p for p, _ in leaves(node) if p not in settings]
+        assert not unknown, f"{path.relative_to(CONF_DIR)}: {unknown} are not settings of {GROUPS[group].__name__}"
+
+
+def test_the_check_sees_a_copied_default():
+    node = {"name": "x", "nie": True, "hidden": 512, "nie_config": {"use_visual": True, "heads": 8}}
+    settings = defaults(ZooModel)
+    assert [p for p, v in leaves(node) if settings.get(p, MISSING) is not MISSING and settings[p] == v] == [
+        "hidden",
+        "nie_config.use_visual",
+    ]
+
+
+def test_composed_configs_hold_the_dataclass_defaults():
+    train = OmegaConf.to_container(compose("rl_train"), resolve=True)
+    assert train["ppo"] == dataclasses.asdict(PPOConfig())
+    assert train["model"]["nie_config"] == dataclasses.asdict(NIEConfig())
+    assert train["world"]["camera"]["resolution"] == train["resolution"] == 64
+    episodes = OmegaConf.to_container(compose("episodes"), resolve=True)
+    assert episodes["generation"] == dataclasses.asdict(GenerationConfig())
+    assert GenerationConfig().max_obstacles == 6  # the README's episodes were made with 6
+    assert episodes["out"] == "episodes/obsnav" and episodes["count"] is None  # None: the paper's count
+
+
+def test_tasks_and_models_are_config_groups():
+    assert sorted(p.stem for p in (CONF_DIR / "task").glob("*.yaml")) == sorted(TASKS)
+    models = {p.stem: raw(p) for p in (CONF_DIR / "model").glob("*.yaml")}
+    assert all(m["name"] == stem for stem, m in models.items())
+    assert sorted(m["row"] for m in models.values()) == list(range(1, len(models) + 1))
+    cfg = OmegaConf.to_container(compose("rl_train", ["task=objplace", "model=cpca"]), resolve=True)
+    assert (
+        cfg["task"]["name"] == "objplace"
+        and cfg["model"]["cpca"]
+        and cfg["episodes"] == "episodes/objplace/train.jsonl"
+    )
+    assert [method_label(m) for m in ("rgbd", "nie-pretrained", "nie-scratch", "nie_alpha10-pretrained", "foo")] == [
+        "PPO",
+        "NIE (pretrained)",
+        "NIE",
+        "NIE 10xL (pretrained)",
+        "foo",
+    ]
+
+
+@pytest.mark.parametrize(
+    "overrides, model, alpha",
+    [
+        (["+nie=scratch"], "nie", 3.0),
+        (["+nie=pretrained"], "nie", 3.0),
+        (["model=nie_alpha10", "+nie=scratch"], "nie_alpha10", 10.0),
+        (["+nie=pretrained", "model=nie_alpha1"], "nie_alpha1", 1.0),
+        (["model=nie_alpha10", "+nie=scratch", "model.nie_alpha=5"], "nie_alpha10", 5.0),
+    ],
+)
+def test_nie_selects_the_nie_model_and_never_its_alpha(overrides, model, alpha):
+    cfg = OmegaConf.to_container(compose("rl_train", overrides), resolve=True)
+    assert cfg["model"]["name"] == model and cfg["model"]["nie_alpha"] == alpha
+    assert "alpha" not in cfg["nie"]
+    policy_config = zoo.model_config(cfg["model"], "obsnav", 40)
+    assert policy_config.nie and policy_config.nie_alpha == alpha
