@@ -47,6 +47,7 @@ from omegaconf import OmegaConf  # noqa: E402
 
 from cli import compose  # noqa: E402
 from nie_models import zoo  # noqa: E402
+from nie_models.keypoints import NUM_KEYPOINTS  # noqa: E402
 from rl.env import InteractiveNavEnv  # noqa: E402
 from rl.episodes import generate, write  # noqa: E402
 from rl.ppo import PPOConfig, advantages, update  # noqa: E402
@@ -54,6 +55,7 @@ from rl.rollout import Rollout  # noqa: E402
 from rl.tasks import GenerationConfig  # noqa: E402
 from rl.train import train  # noqa: E402
 from sim.actions import Action  # noqa: E402
+from sim.catalog import NUM_CATEGORIES  # noqa: E402
 
 RES = 64
 WORLD = {"camera": {"resolution": RES}}
@@ -111,8 +113,8 @@ def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
         "rgb": torch.randint(0, 256, (n, RES, RES, 3), generator=g, dtype=torch.uint8),
         "depth": torch.rand(n, RES, RES, 1, generator=g) * 5,
         "goal": torch.rand(n, 2, generator=g),
-        "keypoints": torch.randn(n, 20, 8, 3, generator=g),
-        "keypoint_mask": torch.rand(n, 20, generator=g) > 0.6,
+        "keypoints": torch.randn(n, NUM_CATEGORIES, NUM_KEYPOINTS, 3, generator=g),
+        "keypoint_mask": torch.rand(n, NUM_CATEGORIES, generator=g) > 0.6,
     }
     roll = Rollout(T, {k: obs[k] for k in policy.input_keys}, policy.initial_state(n), 0, policy.nie is not None)
     for k, v in roll.obs.items():
