@@ -1,0 +1,86 @@
+"""``python -m train_seg data=DIR [overrides]``: train the segmenter used at test time.
+
+Trains on the dataset's train split, keeps the epoch with the best validation
+mean IoU (unseen scenes) and tests it on the test split (unseen scenes,
+unseen variant 5). Writes to ``out`` (default ``runs/train_seg/<dataset>``):
+Lightning checkpoints (best and last; rerunning resumes from last), CSV logs
+(``logs/version_N/metrics.csv``, one folder per run), ``test_metrics.json``
+and ``test_metrics.md`` (IoU per category), and ``segmenter.pt`` (weights +
+config, ``nie_models.segmenter.load_segmenter`` reads it without Lightning),
+also copied to ``export`` (default ``checkpoints/seg/segmenter.pt``).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger
+
+import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
+from cli import hydra_command
+from data.dataset import TransitionDataModule
+from data.readers import load_manifest
+from nie_models.segmenter import save_segmenter
+from train_seg.module import SegmenterTraining
+from train_seg.report import markdown_table, summarise, write_json
+
+
+def train(cfg: dict) -> dict:
+    data = Path(cfg["data"])
+    manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
+    out = Path(cfg["out"])
+    last = out / "checkpoints" / "last.ckpt"
+    resume = last.exists() and cfg["resume"]
+    if cfg["torch_threads"]:
+        torch.set_num_threads(cfg["torch_threads"])
+    L.seed_everything(cfg["seed"], workers=True)
+    dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
+    dm.setup()
+    for split in ("train", "val"):
+        if not len(dm.datasets[split]):
+            raise ValueError(f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes all)")
+    resolution = manifest["config"]["resolution"]
+    model = SegmenterTraining(resolution, cfg["model"], cfg["lr"], cfg["weight_decay"], cfg["dice_weight"])
+    best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/miou", mode="max")
+    # its own callback: Lightning's save_last renews last.ckpt only in epochs that improve on the best
+    latest = ModelCheckpoint(out / "checkpoints", "last", enable_version_counter=False)
+    trainer = L.Trainer(
+        max_epochs=cfg["max_epochs"],
+        default_root_dir=out,
+        logger=CSVLogger(out, name="logs"),  # a new version_N per run: a resumed run keeps the old rows
+        callbacks=[best, latest],
+        **cfg["trainer"],
+    )
+    trainer.fit(model, dm, ckpt_path=last if resume else None)
+    model = SegmenterTraining.load_from_checkpoint(best.best_model_path)
+    record = {"dataset": str(data), "val_miou": float(best.best_model_score)}
+    if len(dm.datasets["test"]):
+        trainer.test(model, dm, verbose=False)
+        record |= summarise(model.test_report)
+        write_json(record, out / "test_metrics.json")
+        (out / "test_metrics.md").write_text(markdown_table(record, f"Segmenter, test split of {data.name}"))
+    if trainer.is_global_zero:
+        meta = {"resolution": resolution, "dataset": str(data), "dataset_fingerprint": manifest["fingerprint"]}
+        save_segmenter(model.segmenter, out / "segmenter.pt", **meta, metrics=record)
+        if cfg["export"]:
+            Path(cfg["export"]).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(out / "segmenter.pt", cfg["export"])
+    return record
+
+
+def _train(config: dict) -> None:
+    record = train(config)
+    for key in ("val_miou", "miou", "miou_objects"):
+        if key in record:
+            print(f"{key}: {record[key]:.4f}")
+    print(f"wrote {config['out']} and {config['export']}")
+
+
+main = hydra_command("train_seg", _train)
+
+if __name__ == "__main__":
+    main()

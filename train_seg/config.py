@@ -1,0 +1,57 @@
+"""The settings of ``python -m train_seg``, each with its one default.
+
+``conf/train_seg.yaml`` composes this schema and sets nothing else; any field
+is a Hydra override away (``max_epochs=2``, ``model.use_depth=false``,
+``trainer.max_time=00:00:10:00``, ``trainer.accelerator=gpu``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+
+from nie_models.segmenter import SegmenterConfig
+
+
+def _trainer_defaults() -> dict[str, Any]:
+    """Passed to ``lightning.Trainer``: time limits, devices and strategies by config alone."""
+    return {
+        "accelerator": "auto",
+        "devices": 1,
+        "num_nodes": 1,
+        "strategy": "auto",
+        "precision": "32-true",
+        "max_time": None,  # e.g. 00:00:10:00 (DD:HH:MM:SS): stop after the epoch's step that passes it
+        "log_every_n_steps": 10,
+        "enable_progress_bar": True,
+        "limit_train_batches": 1.0,
+        "limit_val_batches": 1.0,
+        "limit_test_batches": 1.0,
+    }
+
+
+@dataclass
+class TrainSegConfig:
+    data: str = "datasets/kitchens"  # a dataset directory made by `python -m collect`
+    out: str = "runs/train_seg/${basename:${data}}"
+    export: str = "checkpoints/seg/segmenter.pt"  # weights + config, read by nie_models.segmenter.load_segmenter
+    seed: int = 0
+    batch_size: int = 32
+    torch_threads: int = 0  # 0: torch's default; 1 when other jobs share the cores (2 threads then stall)
+    num_workers: int = 0  # decode in the training process: on 2 cores workers slow torch more than they help
+    max_epochs: int = 10
+    max_objects: int = 16
+    lr: float = 0.002
+    weight_decay: float = 0.0001
+    # background is ~92 % of the pixels and an apple ~0.003 %: the dice term weighs
+    # each class present in a batch alike, where inverse-frequency CE weights would
+    # span four orders of magnitude. 0 gives plain cross-entropy.
+    dice_weight: float = 1.0
+    resume: bool = True  # continue from out/checkpoints/last.ckpt if it is there
+    model: SegmenterConfig = field(default_factory=SegmenterConfig)
+    trainer: dict[str, Any] = field(default_factory=_trainer_defaults)
+
+
+ConfigStore.instance().store(name="train_seg_schema", node=TrainSegConfig)
