@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.actions import Action
-from sim.catalog import CATEGORIES, split_variants  # noqa: F401  (split_variants: rl.tasks imports it here)
+from sim.catalog import CATEGORIES, split_variants
 from sim.scenes import scene_spec
 from sim.seeding import stable_rng
 from sim.world import StepResult, World

@@ -16,7 +16,7 @@ import numpy as np
 
 from cli import compose, run_main
 from sim.config import world_config_from
-from sim.draw import contact_sheet, top_down  # noqa: F401  (top_down: rl.eval's import, until it moves)
+from sim.draw import contact_sheet
 from sim.world import World
 
 
