@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from nie_models.encoders import DEPTH_SCALE_M
+from nie_models.keypoints import category_map
 from sim.catalog import CATEGORIES
 
 NUM_CLASSES = len(CATEGORIES) + 1
@@ -97,7 +98,8 @@ class Segmenter(nn.Module):
 
 @torch.no_grad()
 def predict_categories(model: Segmenter, rgb: torch.Tensor, depth: torch.Tensor | None = None) -> torch.Tensor:
-    """(B,H,W) int64 category map: 0 background, k + 1 category k. Puts the model in eval mode."""
+    """(B,H,W) int64 category map: 0 background, k + 1 category k, as
+    ``nie_models.keypoints.corner_pixels`` takes it. Puts the model in eval mode."""
     model.eval()
     return model(rgb, depth).argmax(1)
 
@@ -105,13 +107,7 @@ def predict_categories(model: Segmenter, rgb: torch.Tensor, depth: torch.Tensor 
 def category_targets(batch: dict) -> torch.Tensor:
     """(B,H,W) int64 ground-truth classes of a data batch: the category + 1 of the object id in
     ``segmentation`` (every visible movable object, in reach or not), 0 where there is none."""
-    seg = batch["segmentation"].long()
-    ids = batch["object_id"].long() * batch["object_mask"]
-    size = int(max(seg.max(), ids.max())) + 1
-    lut = torch.zeros(len(seg), size, dtype=torch.long, device=seg.device)
-    # padded slots write 0 at id 0, which is background anyway
-    lut.scatter_(1, ids, (batch["object_category"].long() + 1) * batch["object_mask"])
-    return lut.gather(1, seg.flatten(1)).view_as(seg)
+    return category_map(batch["segmentation"], batch["object_id"], batch["object_category"], batch["object_mask"])
 
 
 def save_segmenter(model: Segmenter, path: str | Path, **meta) -> None:
