@@ -36,3 +36,37 @@ def world(small_config):
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+# ------------------------------------------------------------- configs ----
+
+
+def setting_defaults(schema, prefix="") -> dict:
+    """{dotted path: default} of every setting of a dataclass tree (MISSING where it has none)."""
+    import dataclasses
+
+    out = {}
+    for f in dataclasses.fields(schema):
+        value = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if dataclasses.is_dataclass(value):
+            out |= setting_defaults(type(value), f"{prefix}{f.name}.")
+        else:
+            out[f"{prefix}{f.name}"] = value
+    return out
+
+
+def yaml_leaves(node, prefix=""):
+    """(path, value) of what a YAML file sets itself: no interpolations, no Hydra keys."""
+    for key, value in node.items():
+        if not prefix and key in ("defaults", "hydra"):
+            continue
+        if isinstance(value, dict):
+            yield from yaml_leaves(value, f"{prefix}{key}.")
+        elif not (isinstance(value, str) and value.startswith("${")):
+            yield f"{prefix}{key}", value
+
+
+def raw_yaml(path) -> dict:
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(OmegaConf.load(path))

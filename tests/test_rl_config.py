@@ -4,6 +4,7 @@ task, model and nie are config groups, and +nie=... never changes a model's alph
 import dataclasses
 
 import pytest
+from conftest import raw_yaml, setting_defaults, yaml_leaves
 from omegaconf import MISSING, OmegaConf
 
 import rl.config  # noqa: F401  (registers the schemas)
@@ -11,66 +12,30 @@ from cli import CONF_DIR, compose
 from nie_models import zoo
 from nie_models.nie import NIEConfig
 from nie_models.zoo import ZooModel
-from rl.config import EpisodesConfig, EvalConfig, NIESource, TaskConfig, TrainConfig
+from rl.config import NIESource, TaskConfig
 from rl.ppo import PPOConfig
 from rl.report import method_label
 from rl.tasks import TASKS, GenerationConfig
 
-PRIMARY = {"rl_train.yaml": TrainConfig, "rl_eval.yaml": EvalConfig, "episodes.yaml": EpisodesConfig}
 GROUPS = {"model": ZooModel, "task": TaskConfig, "nie": NIESource}
-
-
-def defaults(schema, prefix="") -> dict:
-    """{dotted path: default} of every setting of a dataclass tree (MISSING where it has none)."""
-    out = {}
-    for f in dataclasses.fields(schema):
-        value = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
-        if dataclasses.is_dataclass(value):
-            out |= defaults(type(value), f"{prefix}{f.name}.")
-        else:
-            out[f"{prefix}{f.name}"] = value
-    return out
-
-
-def leaves(node, prefix=""):
-    """(path, value) of what a YAML file sets itself: no interpolations, no Hydra keys."""
-    for key, value in node.items():
-        if not prefix and key in ("defaults", "hydra"):
-            continue
-        if isinstance(value, dict):
-            yield from leaves(value, f"{prefix}{key}.")
-        elif not (isinstance(value, str) and value.startswith("${")):
-            yield f"{prefix}{key}", value
-
-
-def raw(path):
-    return OmegaConf.to_container(OmegaConf.load(path))
-
-
-@pytest.mark.parametrize("name", sorted(PRIMARY))
-def test_the_primary_yaml_files_only_compose(name):
-    settings = defaults(PRIMARY[name])
-    doubled = [(p, v) for p, v in leaves(raw(CONF_DIR / name)) if p in settings]
-    assert not doubled, f"conf/{name} sets {doubled}: their one default is in {PRIMARY[name].__name__}"
-    assert raw(CONF_DIR / name)["defaults"][0] == f"{name.removesuffix('.yaml')}_schema"
 
 
 @pytest.mark.parametrize("group", sorted(GROUPS))
 def test_group_options_set_only_what_differs_from_the_default(group):
-    settings = defaults(GROUPS[group])
+    settings = setting_defaults(GROUPS[group])
     for path in sorted((CONF_DIR / group).glob("*.yaml")):
-        node = raw(path)
+        node = raw_yaml(path)
         node = node.get("nie", {}) if group == "nie" else node  # nie options are @package _global_
-        copies = [(p, v) for p, v in leaves(node) if settings.get(p, MISSING) is not MISSING and settings[p] == v]
+        copies = [(p, v) for p, v in yaml_leaves(node) if settings.get(p, MISSING) is not MISSING and settings[p] == v]
         assert not copies, f"{path.relative_to(CONF_DIR)} repeats the defaults {copies}"
-        unknown = [p for p, _ in leaves(node) if p not in settings]
+        unknown = [p for p, _ in yaml_leaves(node) if p not in settings]
         assert not unknown, f"{path.relative_to(CONF_DIR)}: {unknown} are not settings of {GROUPS[group].__name__}"
 
 
 def test_the_check_sees_a_copied_default():
     node = {"name": "x", "nie": True, "hidden": 512, "nie_config": {"use_visual": True, "heads": 8}}
-    settings = defaults(ZooModel)
-    assert [p for p, v in leaves(node) if settings.get(p, MISSING) is not MISSING and settings[p] == v] == [
+    settings = setting_defaults(ZooModel)
+    assert [p for p, v in yaml_leaves(node) if settings.get(p, MISSING) is not MISSING and settings[p] == v] == [
         "hidden",
         "nie_config.use_visual",
     ]
@@ -89,7 +54,7 @@ def test_composed_configs_hold_the_dataclass_defaults():
 
 def test_tasks_and_models_are_config_groups():
     assert sorted(p.stem for p in (CONF_DIR / "task").glob("*.yaml")) == sorted(TASKS)
-    models = {p.stem: raw(p) for p in (CONF_DIR / "model").glob("*.yaml")}
+    models = {p.stem: raw_yaml(p) for p in (CONF_DIR / "model").glob("*.yaml")}
     assert all(m["name"] == stem for stem, m in models.items())
     assert sorted(m["row"] for m in models.values()) == list(range(1, len(models) + 1))
     cfg = OmegaConf.to_container(compose("rl_train", ["task=objplace", "model=cpca"]), resolve=True)
