@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
@@ -27,6 +28,7 @@ from nie_models.segmenter import (
 from sim.catalog import CATEGORIES
 from train_seg.__main__ import train
 from train_seg.config import TrainSegConfig
+from train_seg.data import WindowShuffleSampler
 from train_seg.module import SegmenterTraining, iou_metric
 from train_seg.report import markdown_table, summarise
 
@@ -131,6 +133,22 @@ def test_iou_of_a_known_prediction():
     assert record["miou"] == pytest.approx(1.75 / 3) and record["miou_objects"] == pytest.approx(0.5)
     table = markdown_table(record)
     assert "| background | 75.0 | 50.000 % |" in table and "| Apple | 50.0 |" in table and "| ArmChair | n/a |" in table
+
+
+def test_training_batches_mix_the_row_groups_of_a_window():
+    class Rows:  # 10 row groups of 32 rows (one episode's frames each), as TransitionDataset.index
+        index = np.array([(0, g, r) for g in range(10) for r in range(32)])
+
+        def __len__(self):
+            return len(self.index)
+
+    sampler = WindowShuffleSampler(Rows(), window=8, seed=0)
+    order = list(sampler)
+    assert sorted(order) == list(range(320))
+    assert len(set(Rows.index[order[:32], 1])) >= 5, "a batch should hold frames of several episodes"
+    assert list(sampler) == order  # the same for the same seed and epoch (workers ask twice)
+    sampler.set_epoch(1)
+    assert list(sampler) != order
 
 
 def test_config_composes_to_the_schema_defaults():

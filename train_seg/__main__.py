@@ -22,9 +22,9 @@ from lightning.pytorch.loggers import CSVLogger
 
 import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
 from cli import hydra_command
-from data.dataset import TransitionDataModule
 from data.readers import load_manifest
 from nie_models.segmenter import save_segmenter
+from train_seg.data import SegmentationData
 from train_seg.module import SegmenterTraining
 from train_seg.report import markdown_table, summarise, write_json
 
@@ -38,7 +38,9 @@ def train(cfg: dict) -> dict:
     if cfg["torch_threads"]:
         torch.set_num_threads(cfg["torch_threads"])
     L.seed_everything(cfg["seed"], workers=True)
-    dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
+    dm = SegmentationData(
+        data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"], cfg["shuffle_window"]
+    )
     dm.setup()
     for split in ("train", "val"):
         if not len(dm.datasets[split]):

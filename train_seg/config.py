@@ -43,6 +43,7 @@ class TrainSegConfig:
     num_workers: int = 0  # decode in the training process: on 2 cores workers slow torch more than they help
     max_epochs: int = 10
     max_objects: int = 16
+    shuffle_window: int = 32  # row groups (32 frames of one episode each) whose rows are shuffled together
     lr: float = 0.002
     weight_decay: float = 0.0001
     # background is ~92 % of the pixels and an apple ~0.003 %: the dice term weighs
