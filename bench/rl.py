@@ -18,7 +18,7 @@ Measures, on the same ObsNav episodes and env settings:
 - the learner alone: one PPO update (3 epochs over a 30-step rollout of
   ``--envs`` envs) in float32 and under ``amp=bf16`` autocast, for rgbd and
   the joint NIE, and whether this CPU has bfloat16 instructions.
-Targets (issue 5): ours >= 0.6 x env-only; ours >= 2 x sb3-contrib.
+Targets: ours >= 0.6 x env-only (NIE 0.5x, joint NIE 0.4x); ours >= 2 x sb3-contrib for every model.
 
 The split shows where a training step's time goes: waiting on the envs
 (stepping in their processes) or in the learner (forward passes, update);

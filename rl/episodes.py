@@ -19,6 +19,8 @@ import json
 import multiprocessing as mp
 import signal
 from collections import deque
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import MISSING, asdict, fields, replace
 from pathlib import Path
 
@@ -131,19 +133,35 @@ def _parallel(candidate, resolution: int, workers: int):
     """Candidates evaluated by a pool, yielded in k order.
 
     At most ``LOOKAHEAD * workers`` are in flight, so that the other workers go on
-    while one is on a slow seed (one can cost a minute where most cost a second).
+    while one is on a slow seed. A worker that dies (killed, out of memory)
+    breaks the pool, and the parent says so instead of waiting for it forever.
     """
-    pool = mp.get_context("fork").Pool(workers, initializer=_init_worker, initargs=(resolution,))
+    pool = ProcessPoolExecutor(
+        workers, mp_context=mp.get_context("fork"), initializer=_init_worker, initargs=(resolution,)
+    )
     try:
         pending, k = deque(), 0
         while True:
             while len(pending) < LOOKAHEAD * workers:
-                pending.append(pool.apply_async(_work, (candidate(k),)))
+                pending.append(pool.submit(_work, candidate(k)))
                 k += 1
-            yield pending.popleft().get()
+            try:
+                result = pending.popleft().result()
+            except BrokenProcessPool:
+                raise RuntimeError(
+                    "an episode-generation worker died (killed or out of memory); rerun the command: "
+                    "the file comes out the same for any number of workers"
+                ) from None
+            yield result
     finally:
-        pool.terminate()  # drops the look-ahead; also on errors and Ctrl-C
-        pool.join()
+        # drop the look-ahead, also on errors and Ctrl-C: the pool has no terminate of its own,
+        # so its workers (slow seeds can take a minute) are ended by hand, then the pool joined
+        processes = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+            process.join()
+        pool.shutdown(wait=True)
 
 
 def write(out: Path, split: str, episodes: list[EpisodeSpec], meta: dict) -> Path:

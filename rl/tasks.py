@@ -63,6 +63,7 @@ class GenerationConfig:
     max_obstacles: int = 6  # the README's episodes were made with 6
     search_depth: int = 2  # pushes the solvability search may chain
     search_cells: int = 6  # agent cells tried around each object
+    max_pushes: int = 150  # simulated pushes the search may spend on one seed (more: the seed is skipped)
     tries: int = 40
 
 
@@ -136,7 +137,9 @@ def generate_obsnav(world: World, scene: str, seed: int, index: int, cfg: Genera
             return None
     if grid.reachable(start, goal):
         return None
-    pushes = pushes_to_open(world, start, goal, cfg.search_depth, cfg.search_cells)
+    if not _promising(world, start, goal, cfg.search_depth):
+        return None  # the grid already says no push sequence of this depth can open a path
+    pushes = pushes_to_open(world, start, goal, cfg.search_depth, cfg.search_cells, cfg.max_pushes)
     if pushes is None:
         return None
     return EpisodeSpec(
@@ -163,57 +166,86 @@ def _openness(free: np.ndarray, radius: int = 3) -> np.ndarray:
     return out
 
 
-def pushes_to_open(world: World, start, goal, depth: int, cells_per_object: int = 6) -> int | None:
+class _OutOfPushes(Exception):
+    pass
+
+
+def pushes_to_open(
+    world: World, start, goal, depth: int, cells_per_object: int = 6, max_pushes: int | None = None
+) -> int | None:
     """Fewest pushes (<= depth) after which a path from start to goal exists, or None.
 
-    Tries, for every object the agent can get near, the free reachable cells
-    within reach of it, the heading that faces it, and the four pushes, each
-    in the real simulator (rendering decides what is visible); the objects
-    are restored after every try and the agent ends where it started.
+    Every try is a real push in the simulator (rendering decides what is
+    visible); the objects are restored after it and the agent ends where it
+    started. Cheap grid checks come first: only an object whose removal from
+    the grid would open a path (alone, or after the pushes made so far) is
+    pushed, since a push only moves the object it hits (the rare push that
+    knocks another object aside is given up), and depth d is searched only
+    when no shorter sequence opens one. ``max_pushes`` bounds the simulated
+    pushes: a seed that needs more gives None, so every stored episode is
+    still proven solvable.
     """
     home = world.agent_pose
     snapshot = world.save_objects()
+    budget = [max_pushes if max_pushes is not None else float("inf")]
     try:
-        return _search(world, start, goal, depth, cells_per_object)
+        for d in range(depth + 1):
+            if _opens_within(world, start, goal, d, cells_per_object, budget):
+                return d
+        return None
+    except _OutOfPushes:
+        return None
     finally:
         world.restore_objects(snapshot)
         world.place_agent(home.x, home.y, home.yaw, home.horizon)
 
 
-def _search(world: World, start, goal, depth: int, cells_per_object: int) -> int | None:
-    if world.grid.reachable(start, goal):
-        return 0
+def _opens_within(world: World, start, goal, depth: int, cells_per_object: int, budget: list) -> bool:
+    """Whether some sequence of exactly ``depth`` pushes (fewer already failed) opens a path."""
     if depth == 0:
-        return None
+        return world.grid.reachable(start, goal)
     snapshot = world.save_objects()
-    best = None
-    for (x, y), yaw, push in list(_push_trials(world, start, cells_per_object)):
+    for (x, y), yaw, push in list(_push_trials(world, start, goal, cells_per_object, depth)):
         try:
             world.place_agent(x, y, yaw)
         except ValueError:
             continue
+        if budget[0] <= 0:
+            raise _OutOfPushes
+        budget[0] -= 1
         before = world.object_poses()
         r = world.step(push)
-        if r.success and np.abs(r.object_poses - before)[:, :3].max() > 0.01:
-            rest = _search(world, start, goal, depth - 1, cells_per_object)
-            if rest is not None and (best is None or rest + 1 < best):
-                best = rest + 1
+        moved = r.success and np.abs(r.object_poses - before)[:, :3].max() > 0.01
+        opened = moved and _opens_within(world, start, goal, depth - 1, cells_per_object, budget)
         world.restore_objects(snapshot)
-        if best == 1:
-            break
-    return best
+        if opened:
+            return True
+    return False
 
 
-def _push_trials(world: World, start, cells_per_object: int):
+def _promising(world: World, start, goal, depth: int) -> list[int]:
+    """Ids of the objects worth pushing: gone from the grid (with at most depth - 1 others), a path opens."""
+    grid = world.grid
+    ids = [o.id for o in world.objects]
+    alone = {i for i in ids if grid.reachable_without(start, goal, [i])}
+    if depth <= 1:
+        return sorted(alone)
+    pairs = {i for i in ids for j in ids if j != i and grid.reachable_without(start, goal, [i, j])}
+    return sorted(alone | pairs)
+
+
+def _push_trials(world: World, start, goal, cells_per_object: int, depth: int):
+    """(agent cell, heading, push) for every promising object: the free reachable cells nearest it."""
     grid = world.grid
     field = grid.distance_field(grid.cell_of(*start), with_movables=True)
     reachable = np.argwhere(np.isfinite(field))
     centres = (reachable + 0.5) * grid.cell
     reach = world.config.actions.reach_m
-    for pose in world.object_poses():
+    poses = world.object_poses()
+    for oid in _promising(world, start, goal, depth):
+        pose = poses[oid - 1]
         d = np.linalg.norm(centres - pose[:2], axis=1)
-        near = np.argsort(d)[:cells_per_object]
-        for k in near:
+        for k in np.argsort(d)[:cells_per_object]:
             if d[k] > reach + 0.5:
                 break
             x, y = centres[k]

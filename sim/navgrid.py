@@ -135,3 +135,15 @@ class NavGrid:
     def reachable(self, start: tuple[float, float], goal: tuple[float, float]) -> bool:
         """Whether a path exists with the movable objects where they are now."""
         return np.isfinite(self.geodesic(start, goal, with_movables=True))
+
+    def reachable_without(self, start: tuple[float, float], goal: tuple[float, float], object_ids) -> bool:
+        """Whether a path would exist if these movable objects were gone (the others where they are)."""
+        blocked = self._blocked_count.copy()
+        for oid in object_ids:
+            cells = self.object_cells(oid)
+            if len(cells):
+                np.subtract.at(blocked, (cells[:, 0], cells[:, 1]), 1)
+        field = self._bfs(self.cell_of(*goal), self.static_free & (blocked == 0))
+        i, j = self.cell_of(*start)
+        return self.in_bounds(i, j) and bool(np.isfinite(field[i, j]))
+

@@ -47,6 +47,21 @@ def test_an_error_in_a_worker_reaches_the_caller(monkeypatch):
     assert mp.active_children() == []
 
 
+def test_a_killed_worker_breaks_the_run_instead_of_hanging_it(monkeypatch):
+    import os
+    import signal
+    import time
+
+    def killed(world, scene, seed, index, cfg):
+        os.kill(os.getpid(), signal.SIGKILL)  # as the OOM killer would
+
+    monkeypatch.setitem(tasks.GENERATORS, "obsnav", killed)
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match="worker died"):
+        _generate(2)
+    assert time.monotonic() - start < 60 and mp.active_children() == []
+
+
 def test_an_episode_that_would_not_reload_is_skipped():
     """This seed's desk settles against a wall; spawning it there again is refused, so
     generation must skip the seed rather than store an episode every reset would fail on."""
