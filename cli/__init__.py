@@ -143,3 +143,29 @@ def _keys_at(config_name: str, parent: str) -> list[str]:
     except Exception:  # the default config itself is broken: no list to offer
         return []
     return [str(k) for k in node.keys()] if OmegaConf.is_dict(node) else []
+
+
+def code_version() -> str:
+    """Which code made a file: the git commit (with ``+dirty`` if tracked files differ from it), else the version."""
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        pkg = version("pushnav")
+    except PackageNotFoundError:
+        pkg = "unknown"
+    here = Path(__file__).parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        ).stdout.strip()
+        changed = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        sha, changed = "", ""
+    return f"pushnav {pkg}" + (f" git {sha}{'+dirty' if changed else ''}" if sha else "")

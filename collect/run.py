@@ -16,13 +16,13 @@ import json
 import multiprocessing as mp
 import os
 import platform
-import subprocess
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
 from tqdm import tqdm
 
+from cli import code_version
 from collect import stats as stats_lib
 from collect.config import validate
 from collect.plan import data_config, fingerprint, make_plan, select_shards
@@ -41,30 +41,6 @@ class ConfigMismatch(ValueError):
 
 class OutputError(ValueError):
     """Writing the dataset failed (a full disk, no permission); nothing partial is left."""
-
-
-def code_version() -> str:
-    """The git commit of this code, if it is a git checkout, else the package version."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        pkg = version("pushnav")
-    except PackageNotFoundError:
-        pkg = "unknown"
-    try:
-        sha = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=Path(__file__).parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        sha, dirty = "", ""
-    return f"pushnav {pkg}" + (f" git {sha}{'+dirty' if dirty else ''}" if sha else "")
 
 
 def _check_or_write_plan(out: Path, config: dict, fp: str) -> None:

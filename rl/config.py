@@ -114,10 +114,38 @@ class EpisodesConfig:
     workers: int = 1  # processes; the output does not depend on it
 
 
+@dataclass
+class SuiteSpec:
+    """``conf/suite/<name>.yaml``: a declared grid of methods x seeds on one task, with how to evaluate it."""
+
+    # No defaults: each suite says all of it.
+    name: str = MISSING
+    task: str = MISSING  # obsnav | objplace (every run's task=)
+    seeds: list[int] = MISSING
+    methods: dict[str, list[str]] = MISSING  # folder name -> rl.train overrides of that method
+    train: list[str] = MISSING  # rl.train overrides of every run (episodes, total_steps, envs, ...)
+    eval: list[str] = MISSING  # rl.eval overrides of every run (episodes, count >= 250, ...)
+    # files the runs need, and the commands (argument lists after `python -m`) that make a missing one
+    prepare: dict[str, list[list[str]]] = field(default_factory=dict)
+
+
+@dataclass
+class SuiteConfig:
+    """Every setting of ``python -m rl.suite suite=<name>`` (conf/rl_suite.yaml composes it)."""
+
+    suite: SuiteSpec = MISSING  # the config group conf/suite
+    jobs: int = 1  # runs trained side by side on this machine (each with torch_threads=1)
+    only: str | None = None  # "method" or "method/seed": one part of the grid (for a Hydra launcher's -m)
+    runs: str = "runs/suites"  # run folders (checkpoints, logs): git-ignored
+    results: str = "results"  # one small committed record per finished run: results/<suite>/<method>/seed<k>.json
+    dry_run: bool = False  # print what would run, run nothing
+
+
 _store = ConfigStore.instance()
 _store.store(name="rl_train_schema", node=TrainConfig)
 _store.store(name="rl_eval_schema", node=EvalConfig)
 _store.store(name="episodes_schema", node=EpisodesConfig)
+_store.store(name="rl_suite_schema", node=SuiteConfig)
 
 
 def config_group(group: str) -> dict[str, dict]:

@@ -9,7 +9,6 @@ beside a top-down map with its trajectory, the target and the objects.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import torch
 from torch.distributions import Categorical
 
 from cli import hydra_command
-from data.atomic import atomic_path
+from data.atomic import atomic_path, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
 from rl import checkpoint
@@ -124,9 +123,8 @@ def evaluate(
 
 def summarise(results: list[dict]) -> dict:
     def mean(rows):
-        return {m: float(np.mean([r[m] for r in rows])) for m in ("success", "fdt", "spl", "steps")} | {
-            "episodes": len(rows)
-        }
+        names = ("success", "fdt", "spl", "steps", "pushes", "objects_disturbed", "displacement_m")
+        return {m: float(np.mean([r[m] for r in rows])) for m in names} | {"episodes": len(rows)}
 
     scenes = sorted({r["scene"] for r in results})
     return {
@@ -179,7 +177,7 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
     result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])
     result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run)}
     out = run / f"eval_{cfg['split']}.json"
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_json_atomic(out, result)  # a killed eval leaves no half file that looks whole
     return result, out
 
 

@@ -9,16 +9,24 @@
 - P in SPL counts only moves that happened: failed moves, turns, looks and
   pushes add nothing.
 - Object geodesics start from the free cell nearest the object's centre.
+
+Effort beside success, after iGibson's interactive-navigation metrics: the
+pushes that moved something, the objects that end more than 1 cm from where
+they started, and their total displacement in metres (iGibson's kinematic
+disturbance).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from sim.actions import Action
 from sim.world import StepResult, World
 
 SUCCESS_M = 0.2
+DISTURBED_M = 0.01  # an object counts as disturbed when it ends this far from where it started
 REWARDS = {
     "obsnav": {"step": -0.01, "success": 10.0, "opened": 0.5, "closed": -0.5},
     "objplace": {"step": -0.002, "success": 10.0, "opened": 0.0, "closed": 0.0},
@@ -33,6 +41,8 @@ class EpisodeTracker:
         self.path_m = 0.0
         self.success = False
         self.openings = 0
+        self.pushes = 0  # pushes that went through (not refused, not rolled back)
+        self.start_xyz = world.object_poses()[:, :3]
         self.distance = self._distance()
         self.open = self._path_open()
 
@@ -74,6 +84,7 @@ class EpisodeTracker:
         self.distance = new_distance
         info = {}
         if action.is_push and result.success:
+            self.pushes += 1
             now_open = self._path_open()
             if now_open and not self.open:
                 reward += self.rewards["opened"]
@@ -89,6 +100,10 @@ class EpisodeTracker:
             reward += self.rewards["success"]
         return reward, terminated, info
 
+    def _disturbance(self) -> dict:
+        moved = np.linalg.norm(self.world.object_poses()[:, :3] - self.start_xyz, axis=1)
+        return {"objects_disturbed": int((moved > DISTURBED_M).sum()), "displacement_m": float(moved.sum())}
+
     def metrics(self) -> dict:
         """SR (as 0/1), FDT (m), SPL for this episode."""
         L = self.spec.shortest_path_m
@@ -100,6 +115,8 @@ class EpisodeTracker:
             "steps": self.steps,
             "path_m": self.path_m,
             "openings": self.openings,
+            "pushes": self.pushes,
+            **self._disturbance(),
             "episode_id": self.spec.episode_id,
             "scene": self.spec.scene,
         }

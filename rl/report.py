@@ -55,6 +55,20 @@ def _read_curve(path: Path):
     return steps, sr, spl
 
 
+def plot_curves(curves: dict[str, list[list[dict]]], out: Path, title: str = "") -> None:
+    """Like :func:`plot_training`, from the curves stored in suite records: {label: [one curve per run]}."""
+
+    def columns(curve):
+        steps = [row["global_step"] for row in curve]
+        return steps, [_nan(row["success"]) for row in curve], [_nan(row["spl"]) for row in curve]
+
+    _plot({name: [columns(c) for c in runs] for name, runs in curves.items()}, out, title)
+
+
+def _nan(value) -> float:
+    return float("nan") if value is None else float(value)
+
+
 def plot_training(metrics_csvs, out: Path, title: str = "") -> None:
     """Success rate and SPL (last 100 episodes) against steps, one line per run.
 
@@ -64,18 +78,25 @@ def plot_training(metrics_csvs, out: Path, title: str = "") -> None:
     """
     if isinstance(metrics_csvs, (str, Path)):
         metrics_csvs = {title or Path(metrics_csvs).parent.name: Path(metrics_csvs)}
+    runs = {
+        name: [_read_curve(p) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
+        for name, paths in metrics_csvs.items()
+    }
+    _plot(runs, out, title)
+
+
+def _plot(runs: dict[str, list[tuple]], out: Path, title: str) -> None:
+    """One line per name (the mean of its runs, with the min-max band when there are several)."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
     colours = plt.colormaps["tab10"].colors
-    for k, (name, paths) in enumerate(metrics_csvs.items()):
-        paths = [paths] if isinstance(paths, (str, Path)) else list(paths)
-        curves = [_read_curve(p) for p in paths]
+    for k, (name, curves) in enumerate(runs.items()):
         grid = np.asarray(curves[0][0] if len(curves) == 1 else np.linspace(0, min(c[0][-1] for c in curves), 200))
         style = {"color": colours[k % len(colours)], "linestyle": "--" if name.startswith("objplace") else "-"}
-        label = name if len(paths) == 1 else f"{name} (mean of {len(paths)}, band: min-max)"
+        label = name if len(curves) == 1 else f"{name} (mean of {len(curves)}, band: min-max)"
         for ax, column in zip(axes, (1, 2)):
             values = np.array([np.interp(grid, c[0], np.nan_to_num(c[column])) for c in curves])
             ax.plot(grid, values.mean(0), label=label, **style)
-            if len(paths) > 1:
+            if len(curves) > 1:
                 ax.fill_between(grid, values.min(0), values.max(0), color=style["color"], alpha=0.15, lw=0)
     for ax, label in zip(axes, ("success rate (train, last 100 episodes)", "SPL (train)")):
         ax.set_xlabel("environment steps")
@@ -137,12 +158,32 @@ def write_tables(table: dict, out: Path, split: str) -> str:
     return text
 
 
+def suite_report(folder: Path) -> str:
+    """README.md (the table with intervals), summary.json and curves.png of a suite's records."""
+    from rl.results import load_records, markdown, summarise
+
+    records = load_records(folder)
+    summary = summarise(records)
+    labels = {m: method_label(m) for m in method_order(records)}
+    text = markdown(summary, folder.name, labels)
+    (folder / "README.md").write_text(text)
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    curves = {labels[m]: [r["curve"] for r in rs] for m, rs in records.items()}
+    plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
+    return text
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rl.report", description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", nargs="?", help="a suite's results folder (rl.suite's records): tables, intervals")
     parser.add_argument("--runs", nargs="+", default=["runs/rl"], help="one folder of runs, or one per seed")
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", default="runs/report")
     args = parser.parse_args(argv)
+    if args.results:
+        print(suite_report(Path(args.results)))
+        print(f"wrote {args.results}/README.md, summary.json and curves.png")
+        return 0
     runs, out = [Path(r) for r in args.runs], Path(args.out)
     table = gather(runs, args.split)
     if not table:

@@ -63,11 +63,13 @@ def test_tasks_and_models_are_config_groups():
         and cfg["model"]["cpca"]
         and cfg["episodes"] == "episodes/objplace/train.jsonl"
     )
-    assert [method_label(m) for m in ("rgbd", "nie-pretrained", "nie-scratch", "nie_alpha10-pretrained", "foo")] == [
+    methods = ("rgbd", "nie-pretrained", "nie-finetuned", "nie-scratch", "nie_alpha10-scratch", "foo")
+    assert [method_label(m) for m in methods] == [  # DESIGN.md's names of the NIE variants
         "PPO",
-        "NIE (pretrained)",
-        "NIE",
-        "NIE 10xL (pretrained)",
+        "NIE (pretrained, frozen)",
+        "NIE (pretrained, fine-tuned)",
+        "NIE (joint)",
+        "NIE 10xL (joint)",
         "foo",
     ]
 

@@ -5,6 +5,6 @@ defaults:
   - override /model: nie
 nie:
   name: scratch
-  label: null            # rl.report's tables: the model's label alone
+  label: joint           # rl.report's tables: "NIE (joint)", the paper's method as DESIGN.md names it
   checkpoint: null
   freeze: false

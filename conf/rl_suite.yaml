@@ -1,0 +1,14 @@
+# python -m rl.suite suite=<name> [jobs=2] [only=method[/seed]]
+# Every setting, with its default and what it means: rl.config.SuiteConfig; the suites: conf/suite/.
+defaults:
+  - rl_suite_schema
+  - suite: obsnav_small
+  - _self_
+
+hydra:
+  run:
+    dir: outputs/rl_suite/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/rl_suite-multirun/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,21 @@
+# The paper's baselines and ablations on the obsnav_small setting (same episodes and budget).
+name: ablations_small
+task: obsnav
+seeds: [0, 1, 2]
+methods:
+  rgbd_s: [model=rgbd_s]                     # RGB-D-S (ground-truth segmentation)
+  rgbd_k: [model=rgbd_k]                     # RGB-D-K: the NIE network trained by PPO alone
+  cpca: [model=cpca]                         # CPC|A
+  nie_no_vo-scratch: [model=nie_no_vo, +nie=scratch]
+  nie_alpha1-scratch: [model=nie_alpha1, +nie=scratch]
+  nie_alpha10-scratch: [model=nie_alpha10, +nie=scratch]
+train: [episodes=episodes/obsnav_small/train.jsonl, total_steps=30000, max_episode_steps=100, num_envs=4,
+        vector=sync, torch_threads=1, progress=false]
+eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0]
+prepare:
+  episodes/obsnav_small/train.jsonl:
+    - [rl.episodes, task=obsnav, split=train, scenes=bedrooms, count=200, generation.min_distance_m=1.0,
+       generation.max_distance_m=3.0, out=episodes/obsnav_small, workers=2, progress=false]
+  episodes/obsnav_small/test.jsonl:
+    - [rl.episodes, task=obsnav, split=test, scenes=bedrooms, count=250, generation.min_distance_m=1.0,
+       generation.max_distance_m=3.0, out=episodes/obsnav_small, workers=2, progress=false]

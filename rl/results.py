@@ -1,0 +1,102 @@
+"""Suite records as tables with intervals: what ``python -m rl.report results/<suite>`` writes.
+
+A record (``results/<suite>/<method>/seed<k>.json``, made by ``rl.suite``)
+holds every test episode of one run. A run's score on a metric is its mean
+per test scene; runs x scenes form the score matrix that rliable's
+stratified bootstrap resamples (runs within each scene). Per method the
+tables give the mean and the interquartile mean (IQM) with 95 % intervals,
+and the probability that it improves on the baseline (PPO) with its interval,
+beside the effort it spent (pushes, objects disturbed, their displacement).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+EFFORT = ("pushes", "objects_disturbed", "displacement_m")
+BOOTSTRAP_REPS = 5000
+
+
+def load_records(folder: str | Path) -> dict[str, list[dict]]:
+    """{method: [record, one per seed]} of a suite's results folder."""
+    folder = Path(folder)
+    records: dict[str, list[dict]] = {}
+    for path in sorted(folder.glob("*/seed*.json")):
+        record = json.loads(path.read_text())
+        records.setdefault(record["method"], []).append(record)
+    if not records:
+        raise FileNotFoundError(f"{folder}: no <method>/seed<k>.json records; run `python -m rl.suite` first")
+    return records
+
+
+def score_matrix(records: list[dict], metric: str) -> np.ndarray:
+    """(runs, test scenes): each run's mean of ``metric`` over its episodes in each scene."""
+    scenes = sorted({e["scene"] for r in records for e in r["episodes"]})
+    return np.array([[np.mean([e[metric] for e in r["episodes"] if e["scene"] == s]) for s in scenes] for r in records])
+
+
+def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int = 0) -> dict:
+    """Per method: runs, episodes, mean and IQM of SR and SPL with 95 % intervals, FDT, effort, P(improvement)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    def interval(scores: dict, func) -> dict:
+        point, ci = rly.get_interval_estimates(
+            scores, func, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(seed)
+        )
+        # one aggregate per call: the point is a scalar (or its 1-array), the interval its (low, high)
+        return {k: (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2])) for k in scores}
+
+    out = {m: {"runs": len(rs), "episodes": sum(len(r["episodes"]) for r in rs)} for m, rs in records.items()}
+    for metric in ("success", "spl"):
+        scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
+        for name, func in (("mean", metrics.aggregate_mean), ("iqm", metrics.aggregate_iqm)):
+            for m, value in interval(scores, func).items():
+                out[m][f"{metric}_{name}"] = value
+        if baseline in scores:
+            pairs = {m: (scores[m], scores[baseline]) for m in scores if m != baseline}
+            for m, value in (interval(pairs, metrics.probability_of_improvement) if pairs else {}).items():
+                out[m][f"{metric}_p_improvement"] = value
+    for m, rs in records.items():
+        episodes = [e for r in rs for e in r["episodes"]]
+        out[m]["fdt_mean"] = float(np.mean([e["fdt"] for e in episodes]))
+        out[m]["per_run_success"] = [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs]
+        out[m]["code_versions"] = sorted({r["code_version"] for r in rs})
+        for key in EFFORT:
+            out[m][key] = float(np.mean([e.get(key, np.nan) for e in episodes]))
+    return out
+
+
+def _pct(value: tuple[float, float, float]) -> str:
+    point, low, high = value
+    return f"{100 * point:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = "rgbd") -> str:
+    """The suite's table: one row per method, in the order of ``labels``."""
+    rows = [m for m in labels if m in summary] + [m for m in summary if m not in labels]
+    lines = [
+        f"Suite `{suite}`, test split. SR and SPL in %, mean and IQM over runs with 95 % stratified bootstrap",
+        f"intervals (rliable, {BOOTSTRAP_REPS} resamples, runs x test scenes); P(>{labels.get(baseline, baseline)}):",
+        "probability that a run of the method beats a run of the baseline on SR, with its interval.",
+        "Effort: per episode, pushes that went through, objects moved > 1 cm, their total displacement (m).",
+        "",
+        "| method | runs × episodes | SR mean | SR IQM | SPL mean | FDT m | P(SR > baseline) | SR of each run "
+        "| pushes | disturbed | displacement m |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in rows:
+        s = summary[m]
+        p = _pct(s["success_p_improvement"]) if "success_p_improvement" in s else "(baseline)"
+        each = " / ".join(f"{100 * v:.0f}" for v in s["per_run_success"])
+        lines.append(
+            f"| {labels.get(m, m)} | {s['runs']} × {s['episodes'] // max(s['runs'], 1)} | {_pct(s['success_mean'])} "
+            f"| {_pct(s['success_iqm'])} | {_pct(s['spl_mean'])} | {s['fdt_mean']:.3f} | {p} | {each} "
+            f"| {s['pushes']:.1f} | {s['objects_disturbed']:.2f} | {s['displacement_m']:.2f} |"
+        )
+    versions = sorted({v for s in summary.values() for v in s["code_versions"]})
+    lines += ["", f"Code: {', '.join(f'`{v}`' for v in versions)}. Regenerate: `python -m rl.report results/{suite}`."]
+    return "\n".join(lines) + "\n"

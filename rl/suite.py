@@ -1,0 +1,157 @@
+"""``python -m rl.suite suite=<name> [jobs=N] [only=method[/seed]]``: a seeded grid of runs, to records.
+
+A suite (``conf/suite/<name>.yaml``) declares methods x seeds on one task, the
+rl.train settings of every run and how each is evaluated. For each run the
+suite trains (``python -m rl.train``), evaluates on the test episodes
+(``python -m rl.eval``) and writes one small record,
+``results/<suite>/<method>/seed<k>.json``: the resolved config, the code
+version, the training curve and every test episode's outcome. Records are
+what the tables come from (``python -m rl.report results/<suite>``).
+
+It resumes: a run with a record is skipped, and a killed run resumes from
+its checkpoint (rl.train's own resume). Missing inputs (episode files, a
+pretrained engine) are made first by the commands the suite lists under
+``prepare``. ``jobs=N`` trains N runs side by side; beyond one machine, give
+each job one part of the grid with ``only=`` and a Hydra launcher:
+``python -m rl.suite -m suite=obsnav_small only=rgbd/0,rgbd/1,rgbd/2 hydra/launcher=joblib``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml composes)
+from cli import code_version, hydra_command
+from data.atomic import write_json_atomic
+
+CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
+MAX_CURVE_ROWS = 200  # the record keeps at most this many rows of metrics.csv, evenly spaced
+
+
+def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
+    """(method, seed) of every run of the suite, or of the part ``only`` names."""
+    runs = [(m, int(s)) for m in suite["methods"] for s in suite["seeds"]]
+    if only is None:
+        return runs
+    method, _, seed = str(only).partition("/")
+    picked = [(m, s) for m, s in runs if m == method and (not seed or str(s) == seed)]
+    if not picked:
+        valid = ", ".join(f"{m}/{s}" for m, s in runs)
+        raise ValueError(f"only={only!r} is no run of suite {suite['name']}; valid: a method or one of {valid}")
+    return picked
+
+
+def record_path(cfg: dict, method: str, seed: int) -> Path:
+    return Path(cfg["results"]) / cfg["suite"]["name"] / method / f"seed{seed}.json"
+
+
+def run_folder(cfg: dict, method: str, seed: int) -> Path:
+    return Path(cfg["runs"]) / cfg["suite"]["name"] / method / f"seed{seed}"
+
+
+def python_m(args: list[str], log: Path | None = None) -> None:
+    """``python -m <args>``, its output to ``log``; a failure raises with the log's last line."""
+    command = [sys.executable, "-m", *map(str, args)]
+    if log is None:
+        done = subprocess.run(command)
+    else:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "a") as out:
+            out.write(f"$ {' '.join(command[1:])}\n")
+            out.flush()
+            done = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT)
+    if done.returncode != 0:
+        tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
+        where = f" (see {log})" if log else ""
+        raise RuntimeError(f"`python -m {' '.join(map(str, args))}` failed{where}: {' '.join(tail)}")
+
+
+def prepare(suite: dict, dry_run: bool) -> None:
+    """Make each missing input the suite needs, with the commands it lists for it."""
+    for path, commands in suite["prepare"].items():
+        if Path(path).exists():
+            continue
+        for args in commands:
+            print(f"{suite['name']}: making {path}: python -m {' '.join(map(str, args))}", flush=True)
+            if not dry_run:
+                python_m(args)
+        if not dry_run and not Path(path).exists():
+            raise RuntimeError(f"the commands suite {suite['name']} lists for {path} did not make it")
+
+
+def run_one(cfg: dict, method: str, seed: int) -> Path:
+    """Train, evaluate and record one run (resuming a killed one); returns its record."""
+    suite, folder, record = cfg["suite"], run_folder(cfg, method, seed), record_path(cfg, method, seed)
+    train = ["rl.train", f"task={suite['task']}", *suite["train"], *suite["methods"][method]]
+    train += [f"seed={seed}", f"out={folder}"]
+    evaluate = ["rl.eval", f"run={folder}", *suite["eval"], f"seed={seed}"]
+    if cfg["dry_run"]:
+        print(f"python -m {' '.join(train)}\npython -m {' '.join(evaluate)}")
+        return record
+    started = time.time()
+    python_m(train, folder / "suite.log")
+    python_m(evaluate, folder / "suite.log")
+    write_json_atomic(record, make_record(cfg, method, seed, folder, time.time() - started))
+    return record
+
+
+def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float) -> dict:
+    """The committed trace of one run: what ran, on which code, how it learnt, every test outcome."""
+    import torch
+
+    evaluation = json.loads((folder / "eval_test.json").read_text())
+    policy = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
+    return {
+        "suite": cfg["suite"]["name"],
+        "method": method,
+        "seed": seed,
+        "task": cfg["suite"]["task"],
+        "code_version": code_version(),
+        "seconds": round(seconds, 1),
+        "config": policy["config"],
+        "curve": read_curve(folder / "metrics.csv"),
+        "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},
+        "episodes": evaluation["episodes"],
+    }
+
+
+def read_curve(path: Path) -> list[dict]:
+    rows = list(csv.DictReader(open(path)))
+    step = max(1, -(-len(rows) // MAX_CURVE_ROWS))
+    kept = rows[::step] + ([rows[-1]] if rows and (len(rows) - 1) % step else [])
+    return [{k: (float(r[k]) if r.get(k) not in (None, "") else None) for k in CURVE_COLUMNS} for r in kept]
+
+
+def run_suite(cfg: dict) -> list[Path]:
+    """Every run of the plan that has no record yet; returns the records of the plan."""
+    suite = cfg["suite"]
+    runs = plan(suite, cfg["only"])
+    if isinstance(cfg["jobs"], bool) or not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
+        raise ValueError(f"jobs={cfg['jobs']!r}; must be an integer >= 1")
+    todo = [(m, s) for m, s in runs if not record_path(cfg, m, s).exists()]
+    print(f"suite {suite['name']}: {len(runs)} runs, {len(runs) - len(todo)} recorded, {len(todo)} to run", flush=True)
+    prepare(suite, cfg["dry_run"])
+    with ThreadPoolExecutor(cfg["jobs"]) as pool:
+        futures = {pool.submit(run_one, cfg, m, s): (m, s) for m, s in todo}
+        for future in futures:
+            method, seed = futures[future]
+            print(f"{suite['name']}: {method} seed {seed}: recorded {future.result()}", flush=True)
+    return [record_path(cfg, m, s) for m, s in runs]
+
+
+def _suite_job(cfg: dict) -> None:
+    records = run_suite(cfg)
+    if not cfg["dry_run"]:
+        print(f"tables: python -m rl.report {Path(cfg['results']) / cfg['suite']['name']} ({len(records)} records)")
+
+
+main = hydra_command("rl_suite", _suite_job, errors=(ValueError, OSError, RuntimeError))
+
+if __name__ == "__main__":
+    main()

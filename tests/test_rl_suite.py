@@ -1,0 +1,116 @@
+"""rl.suite: a declared grid of runs trained, evaluated and recorded; finished runs skipped."""
+
+import json
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from cli import compose
+from rl.episodes import write
+from rl.suite import plan, record_path, run_suite
+from rl.tasks import GenerationConfig, generate_objplace
+from sim.config import WorldConfig
+from sim.world import World
+
+RES = 40
+
+
+@pytest.fixture(scope="module")
+def episodes_file(tmp_path_factory):
+    cfg = WorldConfig()
+    cfg.camera.resolution = RES
+    with World(cfg) as w:
+        eps = [e for e in (generate_objplace(w, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)) if e]
+    return write(tmp_path_factory.mktemp("eps"), "test", eps, {})
+
+
+def suite_config(tmp_path, episodes_file, **overrides):
+    cfg = OmegaConf.to_container(compose("rl_suite", [f"runs={tmp_path / 'runs'}", f"results={tmp_path / 'res'}"]))
+    cfg["suite"] = {
+        "name": "tiny",
+        "task": "objplace",
+        "seeds": [0, 1],
+        "methods": {"rgbd": [], "cpca": ["model=cpca"]},
+        "train": [f"episodes={episodes_file}", f"resolution={RES}", "vector=sync", "num_envs=2", "ppo.rollout=10"]
+        + ["ppo.epochs=1", "total_steps=20", "max_episode_steps=15", "torch_threads=1", "progress=false"],
+        "eval": [f"episodes={episodes_file}", "count=2", "max_episode_steps=15", "videos=0"],
+        "prepare": {},
+    }
+    return cfg | overrides
+
+
+def test_plan_covers_the_grid_and_only_picks_a_part(tmp_path, episodes_file):
+    suite = suite_config(tmp_path, episodes_file)["suite"]
+    assert plan(suite, None) == [("rgbd", 0), ("rgbd", 1), ("cpca", 0), ("cpca", 1)]
+    assert plan(suite, "cpca") == [("cpca", 0), ("cpca", 1)] and plan(suite, "rgbd/1") == [("rgbd", 1)]
+    with pytest.raises(ValueError, match="valid: a method or one of rgbd/0, rgbd/1, cpca/0, cpca/1"):
+        plan(suite, "nie/0")
+
+
+def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, capsys):
+    cfg = suite_config(tmp_path, episodes_file, only="rgbd/1")
+    [record] = run_suite(cfg)
+    data = json.loads(record.read_text())
+    assert record == record_path(cfg, "rgbd", 1) and data["method"] == "rgbd" and data["seed"] == 1
+    assert data["config"]["seed"] == 1 and data["config"]["task"]["name"] == "objplace"
+    assert len(data["episodes"]) == 2 == data["test"]["overall"]["episodes"]
+    assert {"success", "spl", "fdt", "pushes", "objects_disturbed"} <= set(data["episodes"][0])
+    assert data["curve"][-1]["global_step"] == 20 and data["code_version"].startswith("pushnav")
+    stamp = record.stat().st_mtime_ns
+    run_suite(cfg)  # finished: skipped, the record untouched
+    assert record.stat().st_mtime_ns == stamp and "1 recorded, 0 to run" in capsys.readouterr().out
+
+
+def test_a_failed_run_says_which_command_and_where_its_log_is(tmp_path, episodes_file):
+    cfg = suite_config(tmp_path, episodes_file, only="rgbd/0")
+    cfg["suite"]["methods"]["rgbd"] = ["model=nosuchmodel"]
+    with pytest.raises(RuntimeError, match=r"python -m rl.train .*model=nosuchmodel.* failed \(see .*suite.log\)"):
+        run_suite(cfg)
+    assert not record_path(cfg, "rgbd", 0).exists()
+
+
+def fake_record(method: str, seed: int, successes: dict[str, list[float]]) -> dict:
+    episodes = [
+        {
+            "scene": scene,
+            "success": v,
+            "spl": v / 2,
+            "fdt": 1 - v,
+            "pushes": 1.0,
+            "objects_disturbed": 1,
+            "displacement_m": 0.3,
+        }
+        for scene, values in successes.items()
+        for v in values
+    ]
+    curve = [{"global_step": 0, "success": 0.0, "spl": 0.0}, {"global_step": 100, "success": 0.5, "spl": 0.2}]
+    return {"method": method, "seed": seed, "code_version": "pushnav test", "episodes": episodes, "curve": curve}
+
+
+def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
+    import rl.results
+    from rl.report import suite_report
+    from rl.results import load_records, score_matrix, summarise
+
+    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)  # the intervals' code, not their precision
+    folder = tmp_path / "res" / "made_up"
+    runs = {  # SR per scene and run, chosen so the means are known
+        "rgbd": [{"a": [0, 0], "b": [0, 1]}, {"a": [0, 0], "b": [0, 0]}, {"a": [1, 0], "b": [0, 0]}],
+        "nie-scratch": [{"a": [1, 1], "b": [1, 1]}, {"a": [1, 1], "b": [1, 0]}, {"a": [1, 1], "b": [1, 1]}],
+    }
+    for method, seeds in runs.items():
+        for seed, successes in enumerate(seeds):
+            (folder / method).mkdir(parents=True, exist_ok=True)
+            (folder / method / f"seed{seed}.json").write_text(json.dumps(fake_record(method, seed, successes)))
+    records = load_records(folder)
+    np.testing.assert_allclose(score_matrix(records["rgbd"], "success"), [[0, 0.5], [0, 0], [0.5, 0]])
+    summary = summarise(records)
+    mean, low, high = summary["nie-scratch"]["success_mean"]
+    assert mean == pytest.approx(11 / 12) and low <= mean <= high <= 1
+    assert summary["rgbd"]["success_mean"][0] == pytest.approx(2 / 12)
+    assert summary["nie-scratch"]["success_p_improvement"][0] > 0.9  # every run beats every PPO run
+    assert summary["nie-scratch"]["per_run_success"] == [1.0, 0.75, 1.0]
+    text = suite_report(folder)
+    assert "| PPO |" in text and "| NIE (joint) |" in text and "(baseline)" in text
+    assert (folder / "curves.png").exists() and json.loads((folder / "summary.json").read_text())["rgbd"]["runs"] == 3
