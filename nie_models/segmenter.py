@@ -14,6 +14,7 @@ Classes: 0 = background (no movable object), k + 1 = category k of
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from sim.catalog import CATEGORIES
 NUM_CLASSES = len(CATEGORIES) + 1
 CLASS_NAMES = ("background", *CATEGORIES)
 FORMAT = "pushnav-segmenter-1"
+BACKGROUND_SHARE = 0.92  # of the pixels, in a 64 px random-policy dataset of all 120 scenes
 
 
 @dataclass
@@ -79,6 +81,10 @@ class Segmenter(nn.Module):
         self.down.extend(_double_conv(widths[i], widths[i + 1]) for i in range(n))
         self.up = nn.ModuleList(_Up(widths[i + 1], widths[i]) for i in reversed(range(n)))
         self.head = nn.Conv2d(widths[0], NUM_CLASSES, 1)
+        # start from the class prior (background is ~92 % of the pixels), not from a uniform
+        # guess: otherwise the first hundred or so steps learn only that
+        nn.init.constant_(self.head.bias, math.log((1 - BACKGROUND_SHARE) / len(CATEGORIES)))
+        nn.init.constant_(self.head.bias[:1], math.log(BACKGROUND_SHARE))
 
     def forward(self, rgb: torch.Tensor, depth: torch.Tensor | None = None) -> torch.Tensor:
         x = rgb.float() / 255.0

@@ -38,13 +38,13 @@ class TrainSegConfig:
     out: str = "runs/train_seg/${basename:${data}}"
     export: str = "checkpoints/seg/segmenter.pt"  # weights + config, read by nie_models.segmenter.load_segmenter
     seed: int = 0
-    batch_size: int = 32
+    batch_size: int = 16  # on 2 cores more steps of fewer frames learned faster than fewer of 32
     torch_threads: int = 0  # 0: torch's default; 1 when other jobs share the cores (2 threads then stall)
     num_workers: int = 0  # decode in the training process: on 2 cores workers slow torch more than they help
     max_epochs: int = 10
     max_objects: int = 16
     shuffle_window: int = 32  # row groups (32 frames of one episode each) whose rows are shuffled together
-    lr: float = 0.002
+    lr: float = 0.01  # AdamW, decayed to 0 along a cosine over max_epochs
     weight_decay: float = 0.0001
     # background is ~92 % of the pixels and an apple ~0.003 %: the dice term weighs
     # each class present in a batch alike, where inverse-frequency CE weights would

@@ -9,6 +9,8 @@ whole epoch: IoU per class from all its pixels, not a mean over batches.
 
 from __future__ import annotations
 
+import math
+
 import lightning as L
 import torch
 import torch.nn.functional as F
@@ -40,7 +42,7 @@ class SegmenterTraining(L.LightningModule):
         self,
         resolution: int,
         model: dict | None = None,
-        lr: float = 2e-3,
+        lr: float = 1e-2,
         weight_decay: float = 1e-4,
         dice_weight: float = 1.0,
     ):
@@ -104,4 +106,10 @@ class SegmenterTraining(L.LightningModule):
         }
 
     def configure_optimizers(self):
-        return torch.optim.AdamW(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        opt = torch.optim.AdamW(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        total = max(1, self.trainer.estimated_stepping_batches)
+        # cosine decay to 0 over max_epochs; a resumed run with more epochs stretches it from where it is
+        cosine = torch.optim.lr_scheduler.LambdaLR(
+            opt, lambda step: 0.5 * (1 + math.cos(math.pi * min(step / total, 1)))
+        )
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": cosine, "interval": "step"}}
