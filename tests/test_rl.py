@@ -370,7 +370,7 @@ def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
             json.dumps({"overall": {"success": sr, "fdt": 1.5, "spl": sr / 2, "episodes": 4}})
         )
     text = write_tables(gather(tmp_path, "test"), tmp_path / "report", "test")
-    assert "| PPO | 25.0 | 1.500 | 12.5 | 1 |" in text and "NIE (pretrained)" in text and "CPC|A" in text
+    assert "| PPO | 25.0 | 1.500 | 12.5 | 1 |" in text and "NIE (pretrained, frozen)" in text and "CPC|A" in text
     assert (tmp_path / "report" / "table_test.csv").exists()
     # a second seed's folder: means over the two runs, each run's SR in brackets
     seed1 = tmp_path / "seed1" / "obsnav-rgbd"
