@@ -70,3 +70,23 @@ def raw_yaml(path) -> dict:
     from omegaconf import OmegaConf
 
     return OmegaConf.to_container(OmegaConf.load(path))
+
+
+# ----------------------------------------------------------------- RL ----
+
+RL_RES = 40  # the smallest images the policies' CNNs take
+
+
+@pytest.fixture(scope="module")
+def episodes_file(tmp_path_factory):
+    """Two ObjPlace episodes of kitchen_03 at 40 px, as an episodes file (a train and a test split)."""
+    from rl.episodes import write
+    from rl.tasks import GenerationConfig, generate_objplace
+
+    cfg = WorldConfig()
+    cfg.camera.resolution = RL_RES
+    with World(cfg) as w:
+        eps = [e for e in (generate_objplace(w, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)) if e]
+    folder = tmp_path_factory.mktemp("eps")
+    write(folder, "test", eps, {})
+    return write(folder, "train", eps, {})

@@ -15,21 +15,9 @@ from cli import compose
 from rl import eval as rl_eval
 from rl import train as rl_train
 from rl.episodes import load_episodes, write
-from rl.tasks import GenerationConfig, generate_objplace
-from sim.config import WorldConfig
-from sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 RES = 40
-
-
-@pytest.fixture(scope="module")
-def episodes_file(tmp_path_factory):
-    cfg = WorldConfig()
-    cfg.camera.resolution = RES
-    with World(cfg) as w:
-        eps = [e for e in (generate_objplace(w, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)) if e]
-    return write(tmp_path_factory.mktemp("eps"), "train", eps, {})
 
 
 def train_config(episodes_file, out, *extra):

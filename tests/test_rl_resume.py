@@ -9,23 +9,10 @@ from omegaconf import OmegaConf
 
 import rl.train
 from cli import compose
-from rl.episodes import write
 from rl.run_log import METRICS_COLUMNS, open_metrics
-from rl.tasks import GenerationConfig, generate_objplace
 from rl.train import train
-from sim.config import WorldConfig
-from sim.world import World
 
 RES = 40
-
-
-@pytest.fixture(scope="module")
-def episodes_file(tmp_path_factory):
-    cfg = WorldConfig()
-    cfg.camera.resolution = RES
-    with World(cfg) as w:
-        eps = [e for e in (generate_objplace(w, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)) if e]
-    return write(tmp_path_factory.mktemp("eps"), "train", eps, {})
 
 
 def config(episodes_file, out, **overrides):

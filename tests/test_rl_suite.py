@@ -7,22 +7,9 @@ import pytest
 from omegaconf import OmegaConf
 
 from cli import compose
-from rl.episodes import write
 from rl.suite import plan, record_path, run_suite
-from rl.tasks import GenerationConfig, generate_objplace
-from sim.config import WorldConfig
-from sim.world import World
 
 RES = 40
-
-
-@pytest.fixture(scope="module")
-def episodes_file(tmp_path_factory):
-    cfg = WorldConfig()
-    cfg.camera.resolution = RES
-    with World(cfg) as w:
-        eps = [e for e in (generate_objplace(w, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)) if e]
-    return write(tmp_path_factory.mktemp("eps"), "test", eps, {})
 
 
 def suite_config(tmp_path, episodes_file, **overrides):
