@@ -29,6 +29,7 @@ from sim.catalog import CATEGORIES
 from train_seg.__main__ import train
 from train_seg.config import TrainSegConfig
 from train_seg.data import WindowShuffleSampler
+from train_seg.evaluate import evaluate
 from train_seg.module import SegmenterTraining, iou_metric
 from train_seg.report import markdown_table, summarise
 
@@ -169,6 +170,9 @@ def test_train_selects_on_val_tests_exports_and_resumes(dataset, tmp_path):
     assert "mean, 20 categories" in (tmp_path / "run" / "test_metrics.md").read_text()
     model, meta = load_segmenter(cfg["export"])
     assert model.config == SegmenterConfig(**TINY) and meta["resolution"] == 32
+    # the exported file, evaluated without Lightning, gives the same test figures
+    again = evaluate(cfg["export"], dataset, "test")
+    assert math.isclose(again["miou"], record["miou"], rel_tol=1e-6) and again["pixels"] == record["pixels"]
     # a rerun resumes from last.ckpt, here for one more epoch
     assert torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=False)["epoch"] == 0
     cfg["max_epochs"] = 2

@@ -36,7 +36,7 @@ def write_json(record: dict, path: Path) -> None:
 def markdown_table(record: dict, title: str = "Segmenter, test split") -> str:
     iou, pixels = record["iou"], record["pixels"]
     total = sum(pixels.values()) or 1
-    lines = [f"### {title}", "", "| class | IoU | share of test pixels |", "|---|---:|---:|"]
+    lines = [f"### {title}", "", "| class | IoU | share of the pixels |", "|---|---:|---:|"]
     for name in CLASS_NAMES:
         value = "n/a" if math.isnan(iou[name]) else f"{100 * iou[name]:.1f}"
         lines.append(f"| {name} | {value} | {100 * pixels[name] / total:.3f} % |")
