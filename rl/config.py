@@ -32,11 +32,27 @@ AMP = ("none", "bf16")
 
 
 @dataclass
+class Rewards:
+    """The reward terms of a task (DESIGN.md); each task's file in conf/task sets all of them."""
+
+    step: float = MISSING  # every step
+    success: float = MISSING  # End within 0.2 m of the target
+    opened: float = MISSING  # ObsNav: a push that opens a path to the target
+    closed: float = MISSING  # ObsNav: a push that closes it
+
+
+@dataclass
 class TaskConfig:
     """``conf/task/<name>.yaml``: a task of rl.tasks."""
 
     name: str = MISSING
     label: str = MISSING  # as the paper's tables name it
+    rewards: Rewards = field(default_factory=Rewards)
+
+
+def task_rewards(task: str) -> dict[str, float]:
+    """The reward terms conf/task/<task>.yaml gives (for envs made outside a Hydra command)."""
+    return config_group("task")[task]["rewards"]
 
 
 @dataclass

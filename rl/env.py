@@ -63,6 +63,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rl.config import task_rewards
 from rl.metrics import EpisodeTracker
 from rl.tasks import TASKS, EpisodeSpec, load_episode
 from sim.actions import Action
@@ -86,9 +87,11 @@ class InteractiveNavEnv(gym.Env):
         render_mode: str | None = None,
         resolution: int | None = None,
         max_objects: int = 16,
+        rewards: dict[str, float] | None = None,
     ):
         if task not in TASKS:
             raise ValueError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
+        self.rewards = dict(rewards) if rewards is not None else task_rewards(task)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode={render_mode!r}; valid: None, {', '.join(self.metadata['render_modes'])}")
         if isinstance(episodes, (str, Path)):
@@ -149,7 +152,7 @@ class InteractiveNavEnv(gym.Env):
                 f"episode {self.spec_now.episode_id} does not rebuild ({err}); episode files made before "
                 "rl.episodes checked this can hold such episodes: regenerate them with `python -m rl.episodes`"
             ) from err
-        self.tracker = EpisodeTracker(self.world, self.spec_now)
+        self.tracker = EpisodeTracker(self.world, self.spec_now, self.rewards)
         obs = self._observation()
         return obs, {"episode_id": self.spec_now.episode_id, "scene": self.spec_now.scene}
 

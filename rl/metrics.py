@@ -27,16 +27,12 @@ from sim.world import StepResult, World
 
 SUCCESS_M = 0.2
 DISTURBED_M = 0.01  # an object counts as disturbed when it ends this far from where it started
-REWARDS = {
-    "obsnav": {"step": -0.01, "success": 10.0, "opened": 0.5, "closed": -0.5},
-    "objplace": {"step": -0.002, "success": 10.0, "opened": 0.0, "closed": 0.0},
-}
 
 
 class EpisodeTracker:
-    def __init__(self, world: World, spec):
+    def __init__(self, world: World, spec, rewards: dict[str, float]):
         self.world, self.spec, self.task = world, spec, spec.task
-        self.rewards = REWARDS[self.task]
+        self.rewards = rewards  # the task's terms: conf/task/<task>.yaml
         self.steps = 0
         self.path_m = 0.0
         self.success = False

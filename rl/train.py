@@ -162,7 +162,10 @@ def make_envs(cfg: dict, episodes, policy: ActorCritic, device: torch.device) ->
     needs = zoo.needs(policy.config)
 
     def make():
-        return InteractiveNavEnv(cfg["task"]["name"], episodes, cfg["world"], cfg["max_episode_steps"], **needs)
+        task = cfg["task"]
+        return InteractiveNavEnv(
+            task["name"], episodes, cfg["world"], cfg["max_episode_steps"], rewards=task["rewards"], **needs
+        )
 
     fns = [make] * cfg["num_envs"]
     mode = gym.vector.AutoresetMode.SAME_STEP

@@ -12,6 +12,7 @@ from conftest import block, room
 from gymnasium.utils.env_checker import check_env
 
 from nie_models import zoo
+from rl.config import task_rewards
 from rl.env import InteractiveNavEnv
 from rl.metrics import EpisodeTracker
 from rl.ppo import PPOConfig, advantages, losses, minibatch, update
@@ -104,7 +105,7 @@ def corridor_episode(world):
         (),
         shortest_path_m=world.grid.geodesic((0.625, 1.625), (3.625, 0.375)),
     )
-    return spec, EpisodeTracker(world, spec)
+    return spec, EpisodeTracker(world, spec, task_rewards("obsnav"))
 
 
 def test_spl_path_length_ignores_looks_turns_failed_moves_and_pushes(sim):

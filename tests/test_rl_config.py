@@ -90,3 +90,14 @@ def test_nie_selects_the_nie_model_and_never_its_alpha(overrides, model, alpha):
     assert "alpha" not in cfg["nie"]
     policy_config = zoo.model_config(cfg["model"], "obsnav", 40)
     assert policy_config.nie and policy_config.nie_alpha == alpha
+
+
+@pytest.mark.parametrize("task, step, opened", [("obsnav", -0.01, 0.5), ("objplace", -0.002, 0.0)])
+def test_reward_terms_are_the_tasks(task, step, opened):
+    from rl.config import task_rewards
+
+    cfg = OmegaConf.to_container(compose("rl_train", [f"task={task}"]), resolve=True)
+    assert cfg["task"]["rewards"] == task_rewards(task)
+    assert (cfg["task"]["rewards"]["step"], cfg["task"]["rewards"]["opened"]) == (step, opened)
+    over = OmegaConf.to_container(compose("rl_train", [f"task={task}", "task.rewards.step=-1"]), resolve=True)
+    assert over["task"]["rewards"]["step"] == -1
