@@ -152,3 +152,14 @@ def test_cli_errors_are_one_line_with_exit_code_2(dataset, stopped_run, tmp_path
     code, err = run_cli([f"data={file}", f"out={tmp_path / 'other'}"], monkeypatch, capsys)
     assert code == 2
     assert err == [f"error: {file}: not a directory; pass a dataset directory, one made by `python -m collect`"]
+
+
+def test_last_ckpt_is_renewed_every_epoch_even_without_a_better_val_loss(dataset, tmp_path):
+    """lr=0 keeps the weights, so no epoch after the first beats the best: last.ckpt must still move on."""
+    out = tmp_path / "flat"
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("train_nie", [*overrides(dataset, out, 3), "lr=0.0"])
+    cli.train(OmegaConf.to_container(cfg, resolve=True))
+    last = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    best = torch.load(out / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)
+    assert (last["epoch"], best["epoch"]) == (2, 0)

@@ -49,13 +49,15 @@ def train(cfg: dict) -> dict:
                 f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes kitchens)"
             )
     model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
-    best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min", save_last=True)
+    best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min")
+    # its own callback: with save_last, Lightning renews last.ckpt only in epochs that beat the best
+    every_epoch = ModelCheckpoint(out / "checkpoints", "last", enable_version_counter=False)
     metrics_log = MetricsCSV(out, keep_rows)
     trainer = L.Trainer(
         max_epochs=cfg["max_epochs"],
         default_root_dir=out,
         logger=[metrics_log, TensorBoardLogger(out, name="tensorboard", version="")],
-        callbacks=[best, LogRowsInCheckpoint(metrics_log)],
+        callbacks=[best, every_epoch, LogRowsInCheckpoint(metrics_log)],
         plugins=[AtomicCheckpointIO()],
         deterministic="warn",
         **cfg["trainer"],
