@@ -112,6 +112,9 @@ class EvalConfig:
     seed: int = 0
     max_episode_steps: int = 500
     device: str = "cpu"  # cpu | cuda | cuda:N
+    # what the policy sees of the objects: ground_truth (the simulator's masks) | learned (rl.perception)
+    segmentation: str = "ground_truth"
+    segmenter: str = "checkpoints/seg/segmenter.pt"  # for segmentation=learned: train_seg's export
 
 
 @dataclass

@@ -26,6 +26,7 @@ from rl import checkpoint
 from rl.config import device_from
 from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
+from rl.perception import MODES, LearnedMasks
 from rl.rollout import observe
 from sim.actions import Action
 from sim.draw import top_down
@@ -93,8 +94,12 @@ def evaluate(
     video_dir: Path | None = None,
     greedy: bool = False,
     seed: int = 0,
+    masks: LearnedMasks | None = None,
 ) -> dict:
-    """Run ``count`` episodes; returns {'overall': means, 'per_scene': ..., 'episodes': [...]}."""
+    """Run ``count`` episodes; returns {'overall': means, 'per_scene': ..., 'episodes': [...]}.
+
+    ``masks``: the learned segmenter that replaces the simulator's masks in what the policy sees.
+    """
     torch.manual_seed(seed)
     device = policy.initial_state(1).device
     results = []
@@ -107,7 +112,8 @@ def evaluate(
             trail.append((a.x, a.y))
             if k < videos:
                 frames.append(_frame(env, obs, trail))
-            batch = observe({key: np.asarray(v)[None] for key, v in obs.items()}, device, policy.nie is not None)
+            seen = masks(obs, env.world.intrinsics, env.world.camera_pose) if masks else obs
+            batch = observe({key: np.asarray(v)[None] for key, v in seen.items()}, device, policy.nie is not None)
             logits, _, state, _ = policy(batch, state, start[None])
             start = torch.zeros(1, device=device)
             action = int(logits.argmax(-1)) if greedy else int(Categorical(logits=logits).sample())
@@ -146,6 +152,12 @@ def check_config(cfg: dict) -> None:
     run = cfg["run"]
     if not run:
         raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+    if cfg["segmentation"] not in MODES:
+        raise ValueError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
+    if cfg["segmentation"] == "learned" and not Path(cfg["segmenter"]).exists():
+        raise FileNotFoundError(
+            f"segmenter={cfg['segmenter']}: no such file; train one with `python -m train_seg data=DIR`"
+        )
     if run != "random" and not any((Path(run) / f).exists() for f in checkpoint.FILES):
         runs = trained_runs(Path(run).parent)
         valid = ", ".join(runs[:8] + ["..."] * (len(runs) > 8) + ["random"])
@@ -174,9 +186,13 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
     needs = zoo.needs(policy.config)
     env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **needs)
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
-    result = evaluate(policy, env, cfg["count"], cfg["videos"], run / "videos", cfg["greedy"], cfg["seed"])
+    learned = cfg["segmentation"] == "learned"
+    masks = LearnedMasks(cfg["segmenter"], env.world.config.actions.reach_m, device) if learned else None
+    videos = run / ("videos_learned_seg" if learned else "videos")
+    result = evaluate(policy, env, cfg["count"], cfg["videos"], videos, cfg["greedy"], cfg["seed"], masks)
     result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run)}
-    out = run / f"eval_{cfg['split']}.json"
+    result |= {"segmentation": cfg["segmentation"]} | ({"segmenter": cfg["segmenter"]} if learned else {})
+    out = run / f"eval_{cfg['split']}{'_learned_seg' if learned else ''}.json"  # beside the ground-truth one
     write_json_atomic(out, result)  # a killed eval leaves no half file that looks whole
     return result, out
 
