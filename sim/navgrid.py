@@ -146,4 +146,3 @@ class NavGrid:
         field = self._bfs(self.cell_of(*goal), self.static_free & (blocked == 0))
         i, j = self.cell_of(*start)
         return self.in_bounds(i, j) and bool(np.isfinite(field[i, j]))
-
