@@ -155,13 +155,18 @@ def _parallel(candidate, resolution: int, workers: int):
             yield result
     finally:
         # drop the look-ahead, also on errors and Ctrl-C: the pool has no terminate of its own,
-        # so its workers (slow seeds can take a minute) are ended by hand, then the pool joined
+        # so its workers (slow seeds can take a minute) are ended by hand. shutdown(wait=False)
+        # forgets the pool's manager thread, which also reaps the workers: it is joined here, else
+        # a worker can outlive this call in multiprocessing's books.
         processes = list((pool._processes or {}).values())
+        manager = pool._executor_manager_thread
         pool.shutdown(wait=False, cancel_futures=True)
         for process in processes:
             process.terminate()
+        if manager is not None:
+            manager.join()
+        for process in processes:
             process.join()
-        pool.shutdown(wait=True)
 
 
 def write(out: Path, split: str, episodes: list[EpisodeSpec], meta: dict) -> Path:

@@ -1,3 +1,5 @@
+import sys
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,17 @@ def room(name="test_room", width=4.0, depth=3.0, furniture=(), notch=None) -> Sc
     """A hand-made room for tests with known geometry."""
     grey = (0.8, 0.8, 0.8, 1.0)
     return SceneSpec(name, "kitchen", "train", width, depth, notch, grey, grey, tuple(furniture))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def absl_handler_leaves_pytests_capture_open():
+    """rliable imports absl, whose log handler keeps the sys.stderr of that moment and closes it
+    when logging is configured again (each in-process Hydra command does) unless it is the
+    sys.stderr of then. Under capsys that stream is pytest's own capture file: closing it killed
+    the session ("lost sys.stderr"). Pointed at the real stderr, the handler never closes it."""
+    from absl import logging as absl_logging
+
+    absl_logging.get_absl_handler().python_handler.stream = sys.__stderr__
 
 
 @pytest.fixture
