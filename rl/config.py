@@ -144,6 +144,10 @@ class SuiteSpec:
     methods: dict[str, list[str]] = MISSING  # folder name -> rl.train overrides of that method
     train: list[str] = MISSING  # rl.train overrides of every run (episodes, total_steps, envs, ...)
     eval: list[str] = MISSING  # rl.eval overrides of every run (episodes, count >= 250, ...)
+    # methods evaluated a second time on the same episodes with the learned segmenter's masks
+    # (rl.eval segmentation=learned), for those whose inputs use masks; their records hold both
+    learned_seg: list[str] = field(default_factory=list)
+    segmenter: str = "checkpoints/seg/segmenter.pt"  # the segmenter those evaluations use
     # files the runs need, and the commands (argument lists after `python -m`) that make a missing one
     prepare: dict[str, list[list[str]]] = field(default_factory=dict)
 

@@ -160,14 +160,18 @@ def write_tables(table: dict, out: Path, split: str) -> str:
 
 def suite_report(folder: Path) -> str:
     """README.md (the table with intervals), summary.json and curves.png of a suite's records."""
-    from rl.results import load_records, markdown, summarise
+    from rl.results import load_records, markdown, markdown_learned_masks, summarise, summarise_learned_masks
 
     records = load_records(folder)
     summary = summarise(records)
     labels = {m: method_label(m) for m in method_order(records)}
     text = markdown(summary, folder.name, labels)
+    learned = summarise_learned_masks(records)
+    if learned:
+        text += "\n" + markdown_learned_masks(learned, labels)
     (folder / "README.md").write_text(text)
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    summaries = {"methods": summary, "learned_masks": learned}
+    (folder / "summary.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
     curves = {labels[m]: [r["curve"] for r in rs] for m, rs in records.items()}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
     return text

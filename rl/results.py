@@ -70,6 +70,61 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
     return out
 
 
+def with_learned_masks(records: dict[str, list[dict]]) -> dict[str, list[dict]]:
+    """The records of methods also tested with the learned segmenter, their episodes those tests'."""
+    return {
+        m: [r | {"episodes": r["episodes_learned_seg"]} for r in rs]
+        for m, rs in records.items()
+        if all("episodes_learned_seg" in r for r in rs)
+    }
+
+
+def summarise_learned_masks(records: dict[str, list[dict]], seed: int = 0) -> dict:
+    """Per method tested both ways: SR and SPL with the simulator's and with learned masks, and the
+    drop in SR (simulator's minus learned, paired by run and scene), each with a 95 % interval."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    learned = with_learned_masks(records)
+    out = {}
+    for m, rs in learned.items():
+        scores = {}
+        for metric in ("success", "spl"):
+            scores[f"{metric}_ground_truth"] = score_matrix(records[m], metric)
+            scores[f"{metric}_learned"] = score_matrix(rs, metric)
+        scores["success_drop"] = scores["success_ground_truth"] - scores["success_learned"]
+        point, ci = rly.get_interval_estimates(
+            scores, metrics.aggregate_mean, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(seed)
+        )
+        out[m] = {k: (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2])) for k in scores}
+        out[m]["runs"] = len(rs)
+        out[m]["segmenters"] = sorted({r["test_learned_seg"]["segmenter"] for r in records[m]})
+    return out
+
+
+def markdown_learned_masks(summary: dict, labels: dict[str, str]) -> str:
+    """The table of :func:`summarise_learned_masks`."""
+    rows = [m for m in labels if m in summary] + [m for m in summary if m not in labels]
+    segmenters = sorted({s for v in summary.values() for s in v["segmenters"]})
+    lines = [
+        "Tested again on the same episodes with the learned segmenter's masks "
+        f"({', '.join(f'`{s}`' for s in segmenters)}) in place of the simulator's,",
+        "for the keypoints and the segmentation stream (`rl.eval segmentation=learned`). Means in % with 95 %",
+        "stratified bootstrap intervals; the drop in SR is paired by run and test scene.",
+        "",
+        "| method | runs | SR, simulator's masks | SR, learned masks | drop in SR (points) "
+        "| SPL, simulator's masks | SPL, learned masks |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for m in rows:
+        s = summary[m]
+        lines.append(
+            f"| {labels.get(m, m)} | {s['runs']} | {_pct(s['success_ground_truth'])} | {_pct(s['success_learned'])} "
+            f"| {_pct(s['success_drop'])} | {_pct(s['spl_ground_truth'])} | {_pct(s['spl_learned'])} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def _pct(value: tuple[float, float, float]) -> str:
     point, low, high = value
     return f"{100 * point:.1f} [{100 * low:.1f}, {100 * high:.1f}]"

@@ -90,13 +90,16 @@ def run_one(cfg: dict, method: str, seed: int) -> Path:
     suite, folder, record = cfg["suite"], run_folder(cfg, method, seed), record_path(cfg, method, seed)
     train = ["rl.train", f"task={suite['task']}", *suite["train"], *suite["methods"][method]]
     train += [f"seed={seed}", f"out={folder}"]
-    evaluate = ["rl.eval", f"run={folder}", *suite["eval"], f"seed={seed}"]
+    evaluations = [["rl.eval", f"run={folder}", *suite["eval"], f"seed={seed}"]]
+    if method in suite["learned_seg"]:  # the same episodes and seed, the segmenter's masks for the simulator's
+        evaluations.append([*evaluations[0], "segmentation=learned", f"segmenter={suite['segmenter']}"])
     if cfg["dry_run"]:
-        print(f"python -m {' '.join(train)}\npython -m {' '.join(evaluate)}")
+        print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations]))
         return record
     started = time.time()
     python_m(train, folder / "suite.log")
-    python_m(evaluate, folder / "suite.log")
+    for evaluate in evaluations:
+        python_m(evaluate, folder / "suite.log")
     write_json_atomic(record, make_record(cfg, method, seed, folder, time.time() - started))
     return record
 
@@ -107,6 +110,13 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
 
     evaluation = json.loads((folder / "eval_test.json").read_text())
     policy = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
+    learned = {}
+    if method in cfg["suite"]["learned_seg"]:
+        with_learned = json.loads((folder / "eval_test_learned_seg.json").read_text())
+        learned = {
+            "test_learned_seg": {k: with_learned[k] for k in ("overall", "per_scene", "segmenter")},
+            "episodes_learned_seg": with_learned["episodes"],
+        }
     return {
         "suite": cfg["suite"]["name"],
         "method": method,
@@ -118,6 +128,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "curve": read_curve(folder / "metrics.csv"),
         "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},
         "episodes": evaluation["episodes"],
+        **learned,
     }
 
 
@@ -134,9 +145,19 @@ def run_suite(cfg: dict) -> list[Path]:
     runs = plan(suite, cfg["only"])
     if isinstance(cfg["jobs"], bool) or not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
         raise ValueError(f"jobs={cfg['jobs']!r}; must be an integer >= 1")
+    unknown = [m for m in suite["learned_seg"] if m not in suite["methods"]]
+    if unknown:
+        raise ValueError(
+            f"suite {suite['name']}: learned_seg names {unknown}, not methods; valid: {list(suite['methods'])}"
+        )
     todo = [(m, s) for m, s in runs if not record_path(cfg, m, s).exists()]
     print(f"suite {suite['name']}: {len(runs)} runs, {len(runs) - len(todo)} recorded, {len(todo)} to run", flush=True)
     prepare(suite, cfg["dry_run"])
+    if suite["learned_seg"] and not cfg["dry_run"] and not Path(suite["segmenter"]).exists():
+        raise FileNotFoundError(
+            f"segmenter={suite['segmenter']}: no such file; list it under the suite's prepare: or train one "
+            "with `python -m train_seg data=DIR export=PATH`"
+        )
     with ThreadPoolExecutor(cfg["jobs"]) as pool:
         futures = {pool.submit(run_one, cfg, m, s): (m, s) for m, s in todo}
         for future in futures:

@@ -103,3 +103,18 @@ def episodes_file(tmp_path_factory):
     folder = tmp_path_factory.mktemp("eps")
     write(folder, "test", eps, {})
     return write(folder, "train", eps, {})
+
+
+def constant_segmenter(path, category: int | None, resolution: int = 40) -> str:
+    """A segmenter that sees ``category`` (or background, with None) at every pixel."""
+    import torch
+
+    from nie_models.segmenter import Segmenter, SegmenterConfig, save_segmenter
+
+    model = Segmenter(SegmenterConfig(width=4, levels=1))
+    with torch.no_grad():
+        model.head.weight.zero_()
+        model.head.bias.fill_(-10.0)
+        model.head.bias[0 if category is None else category + 1] = 10.0
+    save_segmenter(model, path, resolution=resolution)
+    return str(path)

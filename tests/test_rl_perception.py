@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 import torch
-from conftest import block, room
+from conftest import block, constant_segmenter, room
 
-from nie_models.segmenter import Segmenter, SegmenterConfig, save_segmenter
 from rl.env import InteractiveNavEnv
 from rl.perception import LearnedMasks
 from rl.rollout import observe
@@ -17,17 +16,6 @@ CORRIDOR = room("corridor", width=4.0, depth=2.0, furniture=[block(1.5, 0.0, 2.0
 BOX_AHEAD = EpisodeSpec(
     "obsnav", "corridor-box", CORRIDOR, "train", 0, (0.625, 1.625, 0.0), (3.625, 0.375), (("Box", 1, 1.75, 1.625, 0),)
 )
-
-
-def constant_segmenter(path, category: int | None) -> str:
-    """A segmenter that sees ``category`` (or background, with None) at every pixel."""
-    model = Segmenter(SegmenterConfig(width=4, levels=1))
-    with torch.no_grad():
-        model.head.weight.zero_()
-        model.head.bias.fill_(-10.0)
-        model.head.bias[0 if category is None else category + 1] = 10.0
-    save_segmenter(model, path, resolution=RES)
-    return str(path)
 
 
 @pytest.fixture

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
 from cli import compose
@@ -23,6 +24,8 @@ def suite_config(tmp_path, episodes_file, **overrides):
         + ["ppo.epochs=1", "total_steps=20", "max_episode_steps=15", "torch_threads=1", "progress=false"],
         "eval": [f"episodes={episodes_file}", "count=2", "max_episode_steps=15", "videos=0"],
         "prepare": {},
+        "learned_seg": [],
+        "segmenter": "checkpoints/seg/segmenter.pt",
     }
     return cfg | overrides
 
@@ -57,8 +60,23 @@ def test_a_failed_run_says_which_command_and_where_its_log_is(tmp_path, episodes
     assert not record_path(cfg, "rgbd", 0).exists()
 
 
-def fake_record(method: str, seed: int, successes: dict[str, list[float]]) -> dict:
-    episodes = [
+def test_learned_seg_methods_are_tested_twice_and_their_records_hold_both(tmp_path, episodes_file):
+    cfg = suite_config(tmp_path, episodes_file, only="rgbd_s/0")
+    cfg["suite"]["methods"] = {"rgbd_s": ["model=rgbd_s"], "rgbd": []}
+    cfg["suite"]["learned_seg"] = ["rgbd_s"]
+    cfg["suite"]["segmenter"] = constant_segmenter(tmp_path / "seg.pt", category=None, resolution=RES)
+    [record] = run_suite(cfg)
+    data = json.loads(record.read_text())
+    assert data["test_learned_seg"]["segmenter"] == cfg["suite"]["segmenter"]
+    ground_truth, learned = data["episodes"], data["episodes_learned_seg"]
+    assert [e["episode_id"] for e in learned] == [e["episode_id"] for e in ground_truth]  # the same episodes
+    cfg["suite"]["learned_seg"] = ["rgbd_s", "nie"]
+    with pytest.raises(ValueError, match=r"learned_seg names \['nie'\], not methods"):
+        run_suite(cfg)
+
+
+def fake_episodes(successes: dict[str, list[float]]) -> list[dict]:
+    return [
         {
             "scene": scene,
             "success": v,
@@ -71,7 +89,11 @@ def fake_record(method: str, seed: int, successes: dict[str, list[float]]) -> di
         for scene, values in successes.items()
         for v in values
     ]
+
+
+def fake_record(method: str, seed: int, successes: dict[str, list[float]]) -> dict:
     curve = [{"global_step": 0, "success": 0.0, "spl": 0.0}, {"global_step": 100, "success": 0.5, "spl": 0.2}]
+    episodes = fake_episodes(successes)
     return {"method": method, "seed": seed, "code_version": "pushnav test", "episodes": episodes, "curve": curve}
 
 
@@ -89,7 +111,11 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     for method, seeds in runs.items():
         for seed, successes in enumerate(seeds):
             (folder / method).mkdir(parents=True, exist_ok=True)
-            (folder / method / f"seed{seed}.json").write_text(json.dumps(fake_record(method, seed, successes)))
+            record = fake_record(method, seed, successes)
+            if method == "nie-scratch":  # with learned masks, scene b fails throughout
+                record["episodes_learned_seg"] = fake_episodes({"a": successes["a"], "b": [0, 0]})
+                record["test_learned_seg"] = {"segmenter": "seg.pt"}
+            (folder / method / f"seed{seed}.json").write_text(json.dumps(record))
     records = load_records(folder)
     np.testing.assert_allclose(score_matrix(records["rgbd"], "success"), [[0, 0.5], [0, 0], [0.5, 0]])
     summary = summarise(records)
@@ -100,4 +126,11 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     assert summary["nie-scratch"]["per_run_success"] == [1.0, 0.75, 1.0]
     text = suite_report(folder)
     assert "| PPO |" in text and "| NIE (joint) |" in text and "(baseline)" in text
-    assert (folder / "curves.png").exists() and json.loads((folder / "summary.json").read_text())["rgbd"]["runs"] == 3
+    assert (folder / "curves.png").exists()
+    written = json.loads((folder / "summary.json").read_text())
+    assert written["methods"]["rgbd"]["runs"] == 3 and list(written["learned_masks"]) == ["nie-scratch"]
+    learned = written["learned_masks"]["nie-scratch"]
+    assert learned["success_ground_truth"][0] == pytest.approx(11 / 12)
+    assert learned["success_learned"][0] == pytest.approx(6 / 12)  # scene a: 1, 1, 1; scene b: 0
+    assert learned["success_drop"][0] == pytest.approx(5 / 12) and learned["success_drop"][1] > 0
+    assert "learned masks" in text and "| NIE (joint) | 3 | 91.7" in text

@@ -1,10 +1,9 @@
-# The paper's baselines and ablations on the obsnav_small setting (same episodes and budget).
+# The paper's other baseline and its ablations on the obsnav_small setting (same episodes and budget);
+# PPO, RGB-D-S, RGB-D-K and the NIEs are in obsnav_small.
 name: ablations_small
 task: obsnav
 seeds: [0, 1, 2]
 methods:
-  rgbd_s: [model=rgbd_s]                     # RGB-D-S (ground-truth segmentation)
-  rgbd_k: [model=rgbd_k]                     # RGB-D-K: the NIE network trained by PPO alone
   cpca: [model=cpca]                         # CPC|A
   nie_no_vo-scratch: [model=nie_no_vo, +nie=scratch]
   nie_alpha1-scratch: [model=nie_alpha1, +nie=scratch]
