@@ -81,7 +81,11 @@ def category_map(
     ``segmentation`` (B, H, W) object ids; ``object_id``, ``object_category``,
     ``include`` (B, M), e.g. ``include = visible_before & object_mask``.
     """
-    slot = _slot_map(segmentation, object_id, include)
+    return _categories_of(_slot_map(segmentation, object_id, include), object_category)
+
+
+def _categories_of(slot: torch.Tensor, object_category: torch.Tensor) -> torch.Tensor:
+    """(B, H, W) long: category + 1 of the slot at each pixel, 0 where it is -1."""
     category = object_category.gather(1, slot.clamp_min(0).reshape(slot.shape[0], -1)).reshape(slot.shape)
     return torch.where(slot >= 0, category + 1, 0)
 
@@ -111,11 +115,27 @@ def extract_keypoints(batch: dict, num_categories: int = NUM_CATEGORIES) -> dict
     ``pixels`` (B, C, 8, 2) long (u, v). Unobserved slots are zero with mask False
     (so their owner 0 means nothing).
     """
-    include = batch["visible_before"] & batch["object_mask"]
-    seg = batch["segmentation"]
-    slot = _slot_map(seg, batch["object_id"], include)
-    category = batch["object_category"].gather(1, slot.clamp_min(0).reshape(slot.shape[0], -1)).reshape(slot.shape)
-    pixels, present = corner_pixels(torch.where(slot >= 0, category + 1, 0), num_categories)
+    slot = _included_slots(batch)
+    return _keypoints(batch, slot, _categories_of(slot, batch["object_category"]), num_categories)
+
+
+def keypoints_from_categories(batch: dict, categories: torch.Tensor, num_categories: int = NUM_CATEGORIES) -> dict:
+    """As :func:`extract_keypoints`, from a predicted (B, H, W) category map (a learned segmenter's).
+
+    The keypoints are those of the predicted masks. Their ``owner`` is the object
+    really seen at each keypoint's pixel (the simulator's, which only scores them:
+    the target moves the point with that object), or -1 where the pixel shows no
+    movable object (a false detection, whose point stays where it is in the world).
+    """
+    return _keypoints(batch, _included_slots(batch), categories, num_categories)
+
+
+def _included_slots(batch: dict) -> torch.Tensor:
+    return _slot_map(batch["segmentation"], batch["object_id"], batch["visible_before"] & batch["object_mask"])
+
+
+def _keypoints(batch: dict, slot: torch.Tensor, categories: torch.Tensor, num_categories: int) -> dict:
+    pixels, present = corner_pixels(categories, num_categories)
     b, _, w = slot.shape
     owner = (
         slot.reshape(b, -1)
@@ -178,11 +198,15 @@ def target_keypoints(batch: dict, kp: dict) -> torch.Tensor:
     """(B, C, 8, 3) float32: ground truth after the action, in the camera frame after.
 
     Each keypoint moves rigidly with its owner object (pose_after * pose_before^-1
-    in the world) and is then seen from ``camera_after``.
+    in the world) and is then seen from ``camera_after``; an owner of -1 (no object)
+    stays still in the world.
     """
     motion = pose_matrix(batch["pose_after"]) @ rigid_inverse(pose_matrix(batch["pose_before"]))  # (B, M, 4, 4)
-    b = motion.shape[0]
-    owner_motion = motion[torch.arange(b, device=motion.device)[:, None, None], kp["owner"]]  # (B, C, 8, 4, 4)
+    b, m = motion.shape[:2]
+    still = torch.eye(4, dtype=motion.dtype, device=motion.device).expand(b, 1, 4, 4)
+    motion = torch.cat([motion, still], dim=1)  # slot m: the world itself
+    owner = torch.where(kp["owner"] >= 0, kp["owner"], m)
+    owner_motion = motion[torch.arange(b, device=motion.device)[:, None, None], owner]  # (B, C, 8, 4, 4)
     world = _apply(batch["camera_before"].double()[:, None, None], kp["points"].double())
     moved = _apply(rigid_inverse(batch["camera_after"].double())[:, None, None], _apply(owner_motion, world))
     return (moved * kp["mask"][..., None, None]).float()

@@ -14,6 +14,7 @@ from nie_models.keypoints import (
     corner_pixels,
     egomotion_keypoints,
     extract_keypoints,
+    keypoints_from_categories,
     pose_matrix,
     target_keypoints,
 )
@@ -187,6 +188,27 @@ def test_union_mask_of_two_instances_names_each_corner_owner():
     u, v = kp["pixels"][0, 3].unbind(-1)
     slots = batch["segmentation"][0, v, u] - 1
     assert (slots == kp["owner"][0, 3]).all()
+
+
+def test_predicted_masks_give_keypoints_whose_targets_follow_what_is_really_there():
+    after = [list(p) for p in POSES]
+    after[0][0] += 0.3  # object 1 (a Box, category 3) slides 0.3 m along world x
+    batch = hand_batch(CAMERA, CAMERA, POSES, after)
+    truth = extract_keypoints(batch)
+    predicted = torch.zeros(1, 16, 20, dtype=torch.int64)
+    predicted[0, 4:10, 6:15] = 3 + 1  # the box found as it is
+    predicted[0, 12:15, 1:4] = 7 + 1  # and a made-up category-7 object on the background
+    kp = keypoints_from_categories(batch, predicted)
+    assert kp["mask"][0].nonzero().flatten().tolist() == [3, 7]
+    for key in ("points", "pixels", "owner"):
+        torch.testing.assert_close(kp[key][:, 3], truth[key][:, 3])
+    assert (kp["owner"][0, 7] == -1).all()  # no object under those pixels
+    target = target_keypoints(batch, kp)
+    torch.testing.assert_close(target[:, 3], target_keypoints(batch, truth)[:, 3])
+    torch.testing.assert_close(target[:, 7], kp["points"][:, 7])  # held still: the camera did not move either
+    gt_map = category_map(batch["segmentation"], batch["object_id"], batch["object_category"], batch["visible_before"])
+    for key, value in keypoints_from_categories(batch, gt_map).items():  # the simulator's map: the same keypoints
+        torch.testing.assert_close(value, truth[key])
 
 
 def test_pose_matrix_matches_pybullet():

@@ -183,3 +183,25 @@ def test_train_nie_runs_end_to_end(tiny_dataset, tmp_path):
         timeout=120,
     )
     assert bad.returncode == 2 and "not a finished dataset" in bad.stderr
+
+
+def test_learned_masks_score_the_slots_they_find(tiny_dataset, tmp_path):
+    """A segmenter that finds nothing scores no slot and misses every one; one that sees a single
+    category everywhere makes slots up, found ones counted apart."""
+    from conftest import constant_segmenter
+
+    from nie_models.segmenter import load_segmenter
+    from sim.catalog import CATEGORIES
+
+    model = NIEPretraining(RES, {}, lr=3e-3)
+    val = TransitionDataset(tiny_dataset, "val")
+    truth = evaluate(model, val, num_workers=0)
+    blind = load_segmenter(constant_segmenter(tmp_path / "blind.pt", None, RES))[0]
+    table = evaluate(model, val, num_workers=0, segmenter=blind)
+    assert table["all"]["slots"] == 0 and table["detection"]["found"] == table["detection"]["made_up"] == 0
+    assert table["detection"]["missed"] >= truth["all"]["slots"] > 0
+    box = load_segmenter(constant_segmenter(tmp_path / "box.pt", CATEGORIES.index("Box"), RES))[0]
+    table = evaluate(model, val, num_workers=0, segmenter=box)
+    assert table["detection"]["made_up"] + table["detection"]["found"] == len(val)  # one Box slot in each
+    assert table["navigation"]["slots"] == table["navigation"]["transitions"]
+    assert table["all, found"]["slots"] <= min(table["all"]["slots"], truth["all"]["slots"])

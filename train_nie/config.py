@@ -64,6 +64,9 @@ class EvalNIEConfig:
     num_workers: int = 2
     max_objects: int = 16
     out: Any = None  # where to write eval_<split>.md / .csv; default: beside the checkpoint
+    # a segmenter (python -m train_seg): also scored with its masks in place of the simulator's,
+    # written to eval_<split>_learned_seg.md / .csv
+    segmenter: Any = None
 
 
 ConfigStore.instance().store(name="train_nie_schema", node=TrainNIEConfig)

@@ -23,7 +23,9 @@ import torch
 import train_nie.config  # noqa: F401  (registers the schema conf/eval_nie.yaml composes)
 from cli import hydra_command
 from data.dataset import TransitionDataset, batch_loader
+from nie_models.keypoints import extract_keypoints, keypoints_from_categories
 from nie_models.nie import nie_loss
+from nie_models.segmenter import Segmenter, load_segmenter, predict_categories
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
 
 PREDICTORS = ("nie", "static", "egomotion")
@@ -38,68 +40,107 @@ def load_module(path: str | Path) -> NIEPretraining:
 
 
 @torch.no_grad()
-def evaluate(module: NIEPretraining, dataset: TransitionDataset, batch_size: int = 64, num_workers: int = 2) -> dict:
-    """{group: {predictor: mean L1 per coordinate}, plus 'slots' and 'transitions' counts}."""
+def evaluate(
+    module: NIEPretraining,
+    dataset: TransitionDataset,
+    batch_size: int = 64,
+    num_workers: int = 2,
+    segmenter: Segmenter | None = None,
+) -> dict:
+    """{group: {predictor: mean L1 per coordinate}, plus 'slots' and 'transitions' counts}.
+
+    With ``segmenter`` the keypoints come from its masks; the targets still follow the
+    objects really at those pixels. 'detection' then counts the simulator's observed
+    slots the segmenter also found, missed, and the slots it made up.
+    """
     module.eval()
-    sums = {(g, p): 0.0 for g in GROUPS for p in PREDICTORS}
-    counts = {g: 0 for g in GROUPS}
-    transitions = {g: 0 for g in GROUPS}
+    groups = [*GROUPS, *(f"{g}, found" for g in GROUPS)] if segmenter is not None else list(GROUPS)
+    sums = {(g, p): 0.0 for g in groups for p in PREDICTORS}
+    counts = {g: 0 for g in groups}
+    transitions = {g: 0 for g in groups}
+    detection = {"found": 0, "missed": 0, "made_up": 0}
     for batch in batch_loader(dataset, batch_size, num_workers):
-        prep = module.prepare(batch)
+        kp, masks = None, {}
+        if segmenter is not None:
+            kp = keypoints_from_categories(batch, predict_categories(segmenter, batch["rgb"], batch["depth"]))
+            truth = extract_keypoints(batch)["mask"]
+            detection["found"] += int((truth & kp["mask"]).sum())
+            detection["missed"] += int((truth & ~kp["mask"]).sum())
+            detection["made_up"] += int((~truth & kp["mask"]).sum())
+            masks = {f"{g}, found": (actions, kp["mask"] & truth) for g, actions in GROUPS.items()}
+        prep = module.prepare(batch, kp)
         predicted, _ = module(batch, prep)
         preds = {
             "nie": predicted,
             "static": prep["keypoints"][:, :, None].expand_as(predicted),
             "egomotion": prep["egomotion"][:, :, None].expand_as(predicted),
         }
-        for g, actions in GROUPS.items():
+        for g, (actions, mask) in ({g: (a, prep["mask"]) for g, a in GROUPS.items()} | masks).items():
             sel = torch.isin(prep["action"], torch.tensor(actions))
             for name, pred in preds.items():
-                value, n = nie_loss(pred, prep["target"], prep["mask"], prep["action"], prep["pushed_category"], sel)
+                value, n = nie_loss(pred, prep["target"], mask, prep["action"], prep["pushed_category"], sel)
                 sums[(g, name)] += float(value) * int(n)
             counts[g] += int(n)
             transitions[g] += int(sel.sum())
     table = {}
-    for g in GROUPS:
+    for g in groups:
         n = max(counts[g], 1)
         table[g] = {p: sums[(g, p)] / n for p in PREDICTORS} | {"slots": counts[g], "transitions": transitions[g]}
+    if segmenter is not None:
+        table["detection"] = detection
     return table
 
 
-def markdown(table: dict, split: str) -> str:
+def markdown(table: dict, split: str, masks: str = "the simulator's masks") -> str:
     lines = [
-        f"Keypoint L1 error (m, mean absolute error per coordinate) on the {split} split",
+        f"Keypoint L1 error (m, mean absolute error per coordinate) on the {split} split, keypoints from {masks}",
         "",
         "| actions | transitions | object slots | NIE | static | ego-motion only |",
         "|---|---|---|---|---|---|",
     ]
-    for g, row in table.items():
+    for g in (g for g in table if g != "detection"):
+        row = table[g]
         lines.append(
             f"| {g} | {row['transitions']} | {row['slots']} "
             f"| {row['nie']:.4f} | {row['static']:.4f} | {row['egomotion']:.4f} |"
         )
+    if "detection" in table:
+        d = table["detection"]
+        lines += [
+            "",
+            f"Category slots observed in the simulator's masks: {d['found'] + d['missed']}; the segmenter found "
+            f"{d['found']}, missed {d['missed']} and made up {d['made_up']} more. Errors are over the slots it",
+            "found or made up (for a push, the pushed object's category only); a made-up slot's target is its",
+            "point held still in the world. Rows '..., found': only the slots the simulator's masks also have.",
+        ]
     return "\n".join(lines) + "\n"
 
 
 def evaluate_splits(cfg: dict) -> None:
     """Write ``eval_<split>.md`` and ``.csv`` for each of the config's splits."""
     module = load_module(cfg["checkpoint"])
+    segmenter = load_segmenter(cfg["segmenter"])[0] if cfg["segmenter"] else None
     out = Path(cfg["out"] or Path(cfg["checkpoint"]).parent)
     for split in cfg["splits"]:
         ds = TransitionDataset(cfg["data"], split, cfg["max_objects"])
         if not len(ds):
             print(f"{cfg['data']}: no {split} transitions, skipped")
             continue
-        table = evaluate(module, ds, cfg["batch_size"], cfg["num_workers"])
-        text = markdown(table, split)
-        print(text)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / f"eval_{split}.md").write_text(text)
-        with open(out / f"eval_{split}.csv", "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["actions", "transitions", "slots", *PREDICTORS])
-            for g, row in table.items():
-                w.writerow([g, row["transitions"], row["slots"], *(f"{row[p]:.6f}" for p in PREDICTORS)])
+        runs = [("", None, "the simulator's masks")]
+        if segmenter is not None:
+            runs.append(("_learned_seg", segmenter, f"the learned segmenter's masks ({cfg['segmenter']})"))
+        for suffix, seg, masks in runs:
+            table = evaluate(module, ds, cfg["batch_size"], cfg["num_workers"], seg)
+            text = markdown(table, split, masks)
+            print(text)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / f"eval_{split}{suffix}.md").write_text(text)
+            with open(out / f"eval_{split}{suffix}.csv", "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["actions", "transitions", "slots", *PREDICTORS])
+                for g in (g for g in table if g != "detection"):
+                    row = table[g]
+                    w.writerow([g, row["transitions"], row["slots"], *(f"{row[p]:.6f}" for p in PREDICTORS)])
 
 
 main = hydra_command("eval_nie", evaluate_splits)

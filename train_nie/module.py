@@ -38,9 +38,10 @@ class NIEPretraining(L.LightningModule):
         self.nie = NeuralInteractionEngine(self.nie_config)
 
     # ------------------------------------------------------------------ core
-    def prepare(self, batch: dict) -> dict:
-        """Keypoints, targets and the reference predictors for a batch."""
-        kp = extract_keypoints(batch)
+    def prepare(self, batch: dict, keypoints: dict | None = None) -> dict:
+        """Keypoints, targets and the reference predictors for a batch; ``keypoints``: other
+        masks' (``keypoints_from_categories``) instead of the simulator's."""
+        kp = extract_keypoints(batch) if keypoints is None else keypoints
         return {
             "keypoints": kp["points"],
             "mask": kp["mask"],
