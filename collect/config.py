@@ -33,6 +33,9 @@ class CollectConfig:
     seed: int = 0
     out: str = "datasets/${slug:${scenes}}${split_suffix:${split}}"
     progress: bool = True
+    # a finished dataset whose stored states are rendered again instead of simulated
+    # (python -m collect.rerender sets it, with the source's other settings)
+    rerender_from: str | None = None
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
 
@@ -86,6 +89,10 @@ def validate(config: dict) -> dict:
     _check_episode(config["episode"])
     _check_world(config["world"])
     _check_out(config["out"])
+    if config["rerender_from"] is not None:
+        from data.readers import load_manifest
+
+        load_manifest(config["rerender_from"])  # a finished dataset, or one line saying what it is not
     return config
 
 

@@ -68,8 +68,11 @@ def select_shards(plan: list[ShardJob], selection: str | None) -> list[ShardJob]
 
 
 def data_config(config: dict) -> dict:
-    """The part of the resolved config that determines the data."""
-    return {k: v for k, v in config.items() if k not in RUNTIME_KEYS}
+    """The part of the resolved config that determines the data.
+
+    ``rerender_from`` counts only when set, so datasets collected before it existed keep their fingerprint.
+    """
+    return {k: v for k, v in config.items() if k not in RUNTIME_KEYS and not (k == "rerender_from" and v is None)}
 
 
 def fingerprint(config: dict) -> str:

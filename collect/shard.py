@@ -76,12 +76,11 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
         if "mcap" in tmp:
             writers["mcap"] = McapShardWriter(tmp["mcap"], meta)
         try:
-            for ep in job.episodes:
-                for record in run_episode(world, ep.scene, ep.episode, ep.seed, ep_config, config["steps_per_episode"]):
-                    for w in writers.values():
-                        w.write(record)
-                    stats.add(record)
-                    on_step()
+            for record in _records(world, job, config, ep_config):
+                for w in writers.values():
+                    w.write(record)
+                stats.add(record)
+                on_step()
         except BaseException:
             for w in writers.values():
                 with contextlib.suppress(Exception):
@@ -103,6 +102,17 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
     }
     write_json_atomic(sidecar_path(out, job), sidecar)
     return sidecar
+
+
+def _records(world: World, job: ShardJob, config: dict, ep_config: EpisodeConfig):
+    """The shard's transition records: simulated, or re-rendered from a source dataset's rows."""
+    if config["rerender_from"]:
+        from collect.rerender import rerender_shard
+
+        yield from rerender_shard(world, Path(config["rerender_from"]), job.name)
+        return
+    for ep in job.episodes:
+        yield from run_episode(world, ep.scene, ep.episode, ep.seed, ep_config, config["steps_per_episode"])
 
 
 def shard_is_complete(out: Path, job: ShardJob, fmt: str, fingerprint: str, check_hash: bool = True) -> bool:

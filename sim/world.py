@@ -200,10 +200,7 @@ class World:
         obj = MovableObject(len(self.objects) + 1, body, spec)
         self.objects.append(obj)
         self._objects_changed()
-        lut = np.zeros(max(body, int(self._seg_lut.size) - 2) + 2, dtype=np.int32)
-        lut[: self._seg_lut.size] = self._seg_lut
-        lut[body + 1] = obj.id
-        self._seg_lut = lut
+        self._label_body(body, obj.id)
         before = self.object_poses()
         steps, settled = self._settle()
         anomalies = self._anomalies(settled)
@@ -236,6 +233,45 @@ class World:
         """Put every object back where a snapshot saw it (the grid follows)."""
         self._restore(snapshot)
         self._update_object_cells(self.objects)
+
+    def set_state(self, objects: list[tuple[str, int]], poses: np.ndarray, agent: np.ndarray) -> None:
+        """Put objects and the agent exactly where a record saw them, for re-rendering.
+
+        ``objects``: (category, variant) of ids 1..N in order, ``poses`` (N, 7) as
+        :meth:`object_poses` gives them, ``agent`` (x, y, yaw, horizon) as
+        ``AgentPose.as_array``. No physics runs and nothing is checked: the state
+        is taken as stored. The objects are rebuilt when their list differs from
+        the world's, else only moved. For rendering: the navigation grid keeps
+        its object cells (their contact queries would cost more than the render),
+        so load the scene again before stepping this world.
+        """
+        self._require_scene()
+        c = self.client
+        if [(o.category, o.spec.variant) for o in self.objects] != list(objects):
+            while self.objects:
+                self._remove_last_object()
+            for category, variant in objects:
+                spec = object_spec(category, variant)
+                sleeping = self.config.physics.sleeping
+                body, _ = build_body(c, spec.design, (0.0, 0.0, 0.0), (0, 0, 0, 1), sleeping=sleeping)
+                self.objects.append(MovableObject(len(self.objects) + 1, body, spec))
+                self._label_body(body, len(self.objects))
+        for obj, pose in zip(self.objects, np.asarray(poses, dtype=np.float64)):
+            pb.resetBasePositionAndOrientation(obj.body, pose[:3].tolist(), pose[3:].tolist(), physicsClientId=c)
+        self._objects_changed()
+        x, y, yaw, horizon = (float(v) for v in agent)
+        self._cell = self.grid.cell_of(x, y)
+        self._yaw_quarters = int(round(yaw / (math.pi / 2))) % 4
+        self._look_steps = int(round(horizon / math.radians(self.config.actions.look_deg)))
+        self._move_agent_body()
+        self._camera_key = None
+
+    def _label_body(self, body: int, object_id: int) -> None:
+        """Segmentation images show ``object_id`` where the renderer sees ``body``."""
+        lut = np.zeros(max(body, int(self._seg_lut.size) - 2) + 2, dtype=np.int32)
+        lut[: self._seg_lut.size] = self._seg_lut
+        lut[body + 1] = object_id
+        self._seg_lut = lut
 
     def _remove_last_object(self) -> None:
         obj = self.objects.pop()

@@ -1,0 +1,119 @@
+"""``python -m collect.rerender SRC out=DST [resolution=N] [world.camera.renderer=egl] ...``
+
+Re-rendering from stored state: each transition of a collected dataset is
+rendered again, without running physics, from what its row stores (the scene,
+each object's category, variant and pose, the agent's pose). The new dataset
+has the same rows (actions, poses, outcomes), new images, intrinsics and
+visibility flags, and its own manifest, statistics and card; it is collected
+like any other (shards, resume, locks), so an interrupted run continues.
+
+The world is deterministic and poses are stored at full precision, so at the
+source's own settings the images come out byte for byte as stored
+(tests/test_rerender.py checks this). Only settings that change how the stored
+states are seen may differ from the source's: ``resolution``, ``world.camera.*``,
+``format``; and the runtime ones, ``out``, ``workers``, ``progress``, ``shards``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from data.readers import iter_shard, load_manifest, shard_files
+from sim.catalog import CATEGORIES
+from sim.world import World
+
+CHANGEABLE = ("resolution", "format", "out", "workers", "progress", "shards")
+CHANGEABLE_PREFIXES = ("world.camera.",)
+STATE_FIELDS = ("rgb", "depth", "segmentation", "intrinsics", "visible_before", "visible_after")  # what is redone
+
+
+def rerender_config(source: str | Path, overrides: list[str]) -> dict:
+    """The source dataset's collect config with ``overrides`` (only those that keep its states)."""
+    source = Path(source)
+    manifest = load_manifest(source)  # one line saying what is wrong with an unfinished or foreign folder
+    config = manifest["config"]
+    for item in overrides:
+        key = item.partition("=")[0].lstrip("+")
+        if "=" not in item or not (key in CHANGEABLE or key.startswith(CHANGEABLE_PREFIXES)):
+            raise ValueError(
+                f"{item!r}: re-rendering may set {', '.join(CHANGEABLE)} and world.camera.*; the rest "
+                "(scenes, seeds, episodes, physics) is the source's, stored in its rows"
+            )
+    merged = OmegaConf.merge(OmegaConf.create(config), OmegaConf.from_dotlist(overrides))
+    config = OmegaConf.to_container(merged, resolve=True)
+    if not any(o.startswith("world.camera.resolution=") for o in overrides):
+        config["world"]["camera"]["resolution"] = config["resolution"]  # as conf/collect.yaml interpolates it
+    if not any(o.startswith("out=") for o in overrides):
+        config["out"] = str(source.parent / f"{source.name}_rerendered_{config['resolution']}")
+    if Path(config["out"]).resolve() == source.resolve():
+        raise ValueError(f"out={config['out']} is the source itself; name another folder")
+    config["rerender_from"] = str(source)
+    return config
+
+
+def _source_rows(source: Path, shard_name: str) -> Iterator[dict]:
+    fmt = "parquet" if shard_files(source, "parquet") else "mcap"
+    path = source / fmt / f"{shard_name}.{fmt}"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: the source shard is missing; the source dataset is incomplete")
+    return iter_shard(path)
+
+
+def _episodes(rows: Iterator[dict]) -> Iterator[list[dict]]:
+    episode: list[dict] = []
+    for row in rows:
+        if episode and row["episode_id"] != episode[0]["episode_id"]:
+            yield episode
+            episode = []
+        episode.append(row)
+    if episode:
+        yield episode
+
+
+def rerender_shard(world: World, source: Path, shard_name: str) -> Iterator[dict]:
+    """The source shard's records, rendered again by ``world``, in order."""
+    for episode in _episodes(_source_rows(source, shard_name)):
+        first = episode[0]
+        world.load_scene(first["scene"])
+        objects = [(CATEGORIES[int(c)], int(v)) for c, v in zip(first["object_category"], first["object_variant"])]
+        # state t is before step t; the state after the last step closes the episode
+        states = [(row["pose_before"], row["agent_before"]) for row in episode]
+        states.append((episode[-1]["pose_after"], episode[-1]["agent_after"]))
+        views = []
+        for poses, agent in states:
+            world.set_state(objects, poses, agent)
+            obs = world.observe()
+            views.append((obs, world.visible_objects(obs)))
+        intrinsics = world.intrinsics.as_array()
+        for t, row in enumerate(episode):
+            (obs, visible), (_, visible_after) = views[t], views[t + 1]
+            yield row | {
+                "rgb": obs.rgb,
+                "depth": obs.depth,
+                "segmentation": obs.segmentation.astype(np.uint16),
+                "intrinsics": intrinsics,
+                "visible_before": visible,
+                "visible_after": visible_after,
+            }
+
+
+def main(argv: list[str] | None = None) -> int:
+    from collect.run import collect
+
+    args = sys.argv[1:] if argv is None else argv
+    if not args or args[0].startswith("-") or "=" in args[0]:
+        raise ValueError("usage: python -m collect.rerender SRC [out=DST] [resolution=N] [world.camera.renderer=egl]")
+    out = collect(rerender_config(args[0], args[1:]))
+    print(f"re-rendered {args[0]} into {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    from cli import run_main
+
+    run_main(main)
