@@ -115,6 +115,9 @@ class EvalConfig:
     # what the policy sees of the objects: ground_truth (the simulator's masks) | learned (rl.perception)
     segmentation: str = "ground_truth"
     segmenter: str = "checkpoints/seg/segmenter.pt"  # for segmentation=learned: train_seg's export
+    # e.g. 1 when several runs share the cores: batch-1 steps thrash on shared threads
+    # (4 episodes beside two training runs on 2 cores: 9.4 s with 1 thread, 16.7 s with 2)
+    torch_threads: int | None = None
 
 
 @dataclass

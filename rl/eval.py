@@ -152,6 +152,8 @@ def check_config(cfg: dict) -> None:
     run = cfg["run"]
     if not run:
         raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+    if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
+        raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
     if cfg["segmentation"] not in MODES:
         raise ValueError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
     if cfg["segmentation"] == "learned" and not Path(cfg["segmenter"]).exists():
@@ -178,6 +180,8 @@ def policy_to_evaluate(cfg: dict, device: torch.device) -> tuple[ActorCritic | R
 def run_eval(cfg: dict) -> tuple[dict, Path]:
     """Evaluate as ``cfg`` says; returns the results and the file they were written to."""
     check_config(cfg)
+    if cfg["torch_threads"]:
+        torch.set_num_threads(cfg["torch_threads"])
     device = device_from(cfg["device"])
     policy, task, run, world = policy_to_evaluate(cfg, device)
     path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"

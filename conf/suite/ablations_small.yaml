@@ -10,7 +10,7 @@ methods:
   nie_alpha10-scratch: [model=nie_alpha10, +nie=scratch]
 train: [episodes=episodes/obsnav_small/train.jsonl, total_steps=30000, max_episode_steps=100, num_envs=4,
         vector=sync, torch_threads=1, progress=false]
-eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0]
+eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0, torch_threads=1]
 prepare:
   episodes/obsnav_small/train.jsonl:
     - [rl.episodes, task=obsnav, split=train, scenes=bedrooms, count=200, generation.min_distance_m=1.0,

@@ -8,7 +8,7 @@ methods:
   nie-scratch: [+nie=scratch]
 train: [episodes=episodes/objplace_small/train.jsonl, total_steps=30000, max_episode_steps=200, num_envs=4,
         vector=sync, torch_threads=1, progress=false]
-eval: [episodes=episodes/objplace_small/test.jsonl, count=250, max_episode_steps=200, videos=0]
+eval: [episodes=episodes/objplace_small/test.jsonl, count=250, max_episode_steps=200, videos=0, torch_threads=1]
 prepare:
   episodes/objplace_small/train.jsonl:
     - [rl.episodes, task=objplace, split=train, scenes=bedrooms, count=200, generation.min_distance_m=2.0,

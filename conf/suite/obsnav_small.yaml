@@ -13,7 +13,7 @@ methods:
   rgbd_k: [model=rgbd_k]                     # RGB-D-K: the NIE network trained by PPO alone
 train: [episodes=episodes/obsnav_small/train.jsonl, total_steps=30000, max_episode_steps=100, num_envs=4,
         vector=sync, torch_threads=1, progress=false]
-eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0]
+eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0, torch_threads=1]
 # trained on the simulator's masks, these are also tested on the learned segmenter's (results/segmenter)
 learned_seg: [nie-pretrained, nie-scratch, rgbd_s, rgbd_k]
 segmenter: checkpoints/seg/segmenter.pt
