@@ -158,8 +158,8 @@ def write_tables(table: dict, out: Path, split: str) -> str:
     return text
 
 
-def suite_report(folder: Path) -> str:
-    """README.md (the table with intervals), summary.json and curves.png of a suite's records."""
+def suite_tables(folder: Path) -> tuple[str, dict]:
+    """The text of a suite's README.md and its summary.json, from its records alone."""
     from rl.results import load_records, markdown, markdown_learned_masks, summarise, summarise_learned_masks
 
     records = load_records(folder)
@@ -169,12 +169,39 @@ def suite_report(folder: Path) -> str:
     learned = summarise_learned_masks(records)
     if learned:
         text += "\n" + markdown_learned_masks(learned, labels)
+    return text, {"methods": summary, "learned_masks": learned}
+
+
+def suite_report(folder: Path) -> str:
+    """README.md (the tables with intervals), summary.json and curves.png of a suite's records."""
+    from rl.results import load_records
+
+    text, summaries = suite_tables(folder)
     (folder / "README.md").write_text(text)
-    summaries = {"methods": summary, "learned_masks": learned}
     (folder / "summary.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
-    curves = {labels[m]: [r["curve"] for r in rs] for m, rs in records.items()}
+    records = load_records(folder)
+    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records)}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
     return text
+
+
+def readme_block(readme: str, suite: str) -> str | None:
+    """The generated part of the project README for ``suite`` (between its markers), or None."""
+    start, end = f"<!-- rl.report results/{suite} -->\n", f"<!-- end rl.report results/{suite} -->"
+    if start not in readme:
+        return None
+    return readme.split(start, 1)[1].split(end, 1)[0]
+
+
+def update_readme(readme_path: Path, folder: Path, text: str) -> bool:
+    """Put ``text`` between the suite's markers in the project README; False if it has none."""
+    readme = readme_path.read_text()
+    old = readme_block(readme, folder.name)
+    if old is None:
+        return False
+    start = f"<!-- rl.report results/{folder.name} -->\n"
+    readme_path.write_text(readme.replace(start + old, start + text, 1))
+    return True
 
 
 def main(argv=None) -> int:
@@ -183,10 +210,15 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", nargs="+", default=["runs/rl"], help="one folder of runs, or one per seed")
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", default="runs/report")
+    parser.add_argument("--readme", default="README.md", help="whose <!-- rl.report results/SUITE --> part to renew")
     args = parser.parse_args(argv)
     if args.results:
-        print(suite_report(Path(args.results)))
-        print(f"wrote {args.results}/README.md, summary.json and curves.png")
+        folder = Path(args.results)
+        text = suite_report(folder)
+        print(text)
+        print(f"wrote {folder}/README.md, summary.json and curves.png")
+        if Path(args.readme).exists() and update_readme(Path(args.readme), folder, text):
+            print(f"updated the tables of {folder.name} in {args.readme}")
         return 0
     runs, out = [Path(r) for r in args.runs], Path(args.out)
     table = gather(runs, args.split)

@@ -134,3 +134,10 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     assert learned["success_learned"][0] == pytest.approx(6 / 12)  # scene a: 1, 1, 1; scene b: 0
     assert learned["success_drop"][0] == pytest.approx(5 / 12) and learned["success_drop"][1] > 0
     assert "learned masks" in text and "| NIE (joint) | 3 | 91.7" in text
+    from rl.report import readme_block, update_readme
+
+    readme = tmp_path / "README.md"
+    marks = "<!-- rl.report results/made_up -->\nold table\n<!-- end rl.report results/made_up -->"
+    readme.write_text(f"# x\n{marks}\nrest\n")
+    assert update_readme(readme, folder, text) and update_readme(readme, folder, text)  # twice: the same file
+    assert readme_block(readme.read_text(), "made_up") == text and readme.read_text().endswith("rest\n")
