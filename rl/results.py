@@ -138,6 +138,8 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         f"intervals (rliable, {BOOTSTRAP_REPS} resamples, runs x test scenes); P(>{labels.get(baseline, baseline)}):",
         "probability that a run of the method beats a run of the baseline on SR, with its interval.",
         "Effort: per episode, pushes that went through, objects moved > 1 cm, their total displacement (m).",
+        "Masks at test time: the simulator's (ground truth) for every method here; RGB-D-S, RGB-D-K and the",
+        "NIEs use them (PPO sees none); a table of learned masks follows where a suite has one.",
         "",
         "| method | runs × episodes | SR mean | SR IQM | SPL mean | FDT m | P(SR > baseline) | SR of each run "
         "| pushes | disturbed | displacement m |",
