@@ -130,6 +130,7 @@ def evaluate(
 def summarise(results: list[dict]) -> dict:
     def mean(rows):
         names = ("success", "fdt", "spl", "steps", "pushes", "objects_disturbed", "displacement_m")
+        names += ("effort_efficiency", "ins")
         return {m: float(np.mean([r[m] for r in rows])) for m in names} | {"episodes": len(rows)}
 
     scenes = sorted({r["scene"] for r in results})

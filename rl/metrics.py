@@ -13,7 +13,11 @@
 Effort beside success, after iGibson's interactive-navigation metrics: the
 pushes that moved something, the objects that end more than 1 cm from where
 they started, and their total displacement in metres (iGibson's kinematic
-disturbance).
+disturbance). iGibson's effort efficiency, m_a L_a / (m_a L_a + sum_i m_i d_i),
+weighs the agent's own path against the mass it displaced (d_i: each object's
+start-to-end displacement; m_a: a nominal AGENT_MASS_KG, since our agent is
+kinematic and has none; 1 when nothing moved); its Interactive Navigation
+Score is the mean of that and path efficiency (our SPL).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from sim.world import StepResult, World
 
 SUCCESS_M = 0.2
 DISTURBED_M = 0.01  # an object counts as disturbed when it ends this far from where it started
+AGENT_MASS_KG = 40.0  # nominal, for the effort efficiency only (iGibson uses its robot's mass)
 
 
 class EpisodeTracker:
@@ -98,7 +103,13 @@ class EpisodeTracker:
 
     def _disturbance(self) -> dict:
         moved = np.linalg.norm(self.world.object_poses()[:, :3] - self.start_xyz, axis=1)
-        return {"objects_disturbed": int((moved > DISTURBED_M).sum()), "displacement_m": float(moved.sum())}
+        masses = np.array([o.spec.mass for o in self.world.objects])
+        own, displaced = AGENT_MASS_KG * self.path_m, float((masses * moved).sum())
+        return {
+            "objects_disturbed": int((moved > DISTURBED_M).sum()),
+            "displacement_m": float(moved.sum()),
+            "effort_efficiency": own / (own + displaced) if own + displaced > 0 else 1.0,
+        }
 
     def metrics(self) -> dict:
         """SR (as 0/1), FDT (m), SPL for this episode."""
@@ -112,7 +123,8 @@ class EpisodeTracker:
             "path_m": self.path_m,
             "openings": self.openings,
             "pushes": self.pushes,
-            **self._disturbance(),
+            **(effort := self._disturbance()),
+            "ins": (spl + effort["effort_efficiency"]) / 2,
             "episode_id": self.spec.episode_id,
             "scene": self.spec.scene,
         }

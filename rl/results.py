@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-EFFORT = ("pushes", "objects_disturbed", "displacement_m")
+EFFORT = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
 BOOTSTRAP_REPS = 5000
 
 
@@ -65,8 +65,9 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         out[m]["fdt_mean"] = float(np.mean([e["fdt"] for e in episodes]))
         out[m]["per_run_success"] = [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs]
         out[m]["code_versions"] = sorted({r["code_version"] for r in rs})
-        for key in EFFORT:
-            out[m][key] = float(np.mean([e.get(key, np.nan) for e in episodes]))
+        for key in EFFORT:  # None where some records predate the term
+            value = float(np.mean([e.get(key, np.nan) for e in episodes]))
+            out[m][key] = None if np.isnan(value) else value
     return out
 
 
@@ -125,6 +126,10 @@ def markdown_learned_masks(summary: dict, labels: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _num(value: float | None, digits: int) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
 def _pct(value: tuple[float, float, float]) -> str:
     point, low, high = value
     return f"{100 * point:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
@@ -137,13 +142,14 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         f"Suite `{suite}`, test split. SR and SPL in %, mean and IQM over runs with 95 % stratified bootstrap",
         f"intervals (rliable, {BOOTSTRAP_REPS} resamples, runs x test scenes); P(>{labels.get(baseline, baseline)}):",
         "probability that a run of the method beats a run of the baseline on SR, with its interval.",
-        "Effort: per episode, pushes that went through, objects moved > 1 cm, their total displacement (m).",
+        "Effort: per episode, pushes that went through, objects moved > 1 cm, their total displacement (m);",
+        "iGibson's effort efficiency and Interactive Navigation Score (INS) where the records have them (rl.metrics).",
         "Masks at test time: the simulator's (ground truth) for every method here; RGB-D-S, RGB-D-K and the",
         "NIEs use them (PPO sees none); a table of learned masks follows where a suite has one.",
         "",
         "| method | runs × episodes | SR mean | SR IQM | SPL mean | FDT m | P(SR > baseline) | SR of each run "
-        "| pushes | disturbed | displacement m |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| pushes | disturbed | displacement m | effort eff. | INS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in rows:
         s = summary[m]
@@ -152,7 +158,8 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         lines.append(
             f"| {labels.get(m, m)} | {s['runs']} × {s['episodes'] // max(s['runs'], 1)} | {_pct(s['success_mean'])} "
             f"| {_pct(s['success_iqm'])} | {_pct(s['spl_mean'])} | {s['fdt_mean']:.3f} | {p} | {each} "
-            f"| {s['pushes']:.1f} | {s['objects_disturbed']:.2f} | {s['displacement_m']:.2f} |"
+            f"| {_num(s['pushes'], 1)} | {_num(s['objects_disturbed'], 2)} | {_num(s['displacement_m'], 2)} "
+            f"| {_num(s['effort_efficiency'], 2)} | {_num(s['ins'], 2)} |"
         )
     versions = sorted({v for s in summary.values() for v in s["code_versions"]})
     lines += ["", f"Code: {', '.join(f'`{v}`' for v in versions)}. Regenerate: `python -m rl.report results/{suite}`."]

@@ -146,6 +146,22 @@ def test_path_opened_bonus_is_given_once_per_opening(sim):
     assert sorted(np.round(bonuses, 6))[-1] == pytest.approx(0.5) and sum(np.isclose(bonuses, 0.5)) == 1
 
 
+def test_effort_weighs_the_agents_path_against_the_mass_it_displaced(sim):
+    from rl.metrics import AGENT_MASS_KG
+
+    spec, tracker = corridor_episode(sim)
+    assert tracker.metrics()["effort_efficiency"] == 1.0  # nothing moved yet
+    while sim.step(Action.MoveAhead).success:
+        tracker.path_m += 0.25
+    tracker.step(Action.PushAhead, sim.step(Action.PushAhead))
+    m = tracker.metrics()
+    box = sim.objects[0].spec.mass
+    own, displaced = AGENT_MASS_KG * tracker.path_m, box * m["displacement_m"]
+    assert m["displacement_m"] > 0.05 and tracker.path_m > 0
+    assert m["effort_efficiency"] == pytest.approx(own / (own + displaced)) and 0 < m["effort_efficiency"] < 1
+    assert m["ins"] == pytest.approx((m["spl"] + m["effort_efficiency"]) / 2)
+
+
 def test_success_and_fdt(sim):
     spec, tracker = corridor_episode(sim)
     reward, done, _ = tracker.step(Action.End, sim.step(Action.End))
