@@ -38,15 +38,29 @@ def score_matrix(records: list[dict], metric: str) -> np.ndarray:
     return np.array([[np.mean([e[metric] for e in r["episodes"] if e["scene"] == s]) for s in scenes] for r in records])
 
 
+def _interval_estimates(scores: dict, func, seed: int) -> tuple[dict, dict]:
+    """rliable's point estimates and 95 % intervals, the same on every call.
+
+    rliable's StratifiedBootstrap draws from numpy's global generator (its
+    ``random_state`` reaches only arch's own draws), so that generator is
+    seeded here, and given back as it was.
+    """
+    from rliable import library as rly
+
+    saved = np.random.get_state()  # noqa: NPY002 (the legacy global generator is what rliable draws from)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        return rly.get_interval_estimates(scores, func, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(seed))
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+
+
 def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int = 0) -> dict:
     """Per method: runs, episodes, mean and IQM of SR and SPL with 95 % intervals, FDT, effort, P(improvement)."""
-    from rliable import library as rly
     from rliable import metrics
 
     def interval(scores: dict, func) -> dict:
-        point, ci = rly.get_interval_estimates(
-            scores, func, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(seed)
-        )
+        point, ci = _interval_estimates(scores, func, seed)
         # one aggregate per call: the point is a scalar (or its 1-array), the interval its (low, high)
         return {k: (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2])) for k in scores}
 
@@ -83,7 +97,6 @@ def with_learned_masks(records: dict[str, list[dict]]) -> dict[str, list[dict]]:
 def summarise_learned_masks(records: dict[str, list[dict]], seed: int = 0) -> dict:
     """Per method tested both ways: SR and SPL with the simulator's and with learned masks, and the
     drop in SR (simulator's minus learned, paired by run and scene), each with a 95 % interval."""
-    from rliable import library as rly
     from rliable import metrics
 
     learned = with_learned_masks(records)
@@ -94,9 +107,7 @@ def summarise_learned_masks(records: dict[str, list[dict]], seed: int = 0) -> di
             scores[f"{metric}_ground_truth"] = score_matrix(records[m], metric)
             scores[f"{metric}_learned"] = score_matrix(rs, metric)
         scores["success_drop"] = scores["success_ground_truth"] - scores["success_learned"]
-        point, ci = rly.get_interval_estimates(
-            scores, metrics.aggregate_mean, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(seed)
-        )
+        point, ci = _interval_estimates(scores, metrics.aggregate_mean, seed)
         out[m] = {k: (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2])) for k in scores}
         out[m]["runs"] = len(rs)
         out[m]["segmenters"] = sorted({r["test_learned_seg"]["segmenter"] for r in records[m]})

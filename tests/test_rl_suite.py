@@ -119,6 +119,7 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     records = load_records(folder)
     np.testing.assert_allclose(score_matrix(records["rgbd"], "success"), [[0, 0.5], [0, 0], [0.5, 0]])
     summary = summarise(records)
+    assert summarise(records) == summary  # rliable draws from numpy's global generator: seeded, so tables are stable
     mean, low, high = summary["nie-scratch"]["success_mean"]
     assert mean == pytest.approx(11 / 12) and low <= mean <= high <= 1
     assert summary["rgbd"]["success_mean"][0] == pytest.approx(2 / 12)
