@@ -205,3 +205,21 @@ def test_learned_masks_score_the_slots_they_find(tiny_dataset, tmp_path):
     assert table["detection"]["made_up"] + table["detection"]["found"] == len(val)  # one Box slot in each
     assert table["navigation"]["slots"] == table["navigation"]["transitions"]
     assert table["all, found"]["slots"] <= min(table["all"]["slots"], truth["all"]["slots"])
+
+
+def test_open_loop_windows_stay_in_one_episode_and_an_identity_engine_is_static(tiny_dataset):
+    from train_nie.rollout import rollout_errors, window_starts
+
+    val = TransitionDataset(tiny_dataset, "val")
+    rows = val[list(range(len(val)))]
+    episodes = sorted(set(rows["episode_id"]))
+    starts = window_starts(val, 5)
+    assert len(starts) == len(episodes) * (30 - 5 + 1)  # 30 steps an episode
+    for i in starts:
+        assert len({rows["episode_id"][i + j] for j in range(5)}) == 1
+        assert rows["step"][i + 4] == rows["step"][i] + 4
+    table = rollout_errors(NIEPretraining(RES, {}, lr=3e-3), val, steps=3)  # identity init: keeps keypoints
+    assert table["windows"] == len(episodes) * 28 and table["slots"] > 0
+    for k in (1, 2, 3):
+        assert table[k]["nie"] == pytest.approx(table[k]["static"], rel=1e-5, abs=1e-7)
+        assert table[k]["egomotion"] < table[k]["static"]  # the camera moves; most objects do not

@@ -67,6 +67,8 @@ class EvalNIEConfig:
     # a segmenter (python -m train_seg): also scored with its masks in place of the simulator's,
     # written to eval_<split>_learned_seg.md / .csv
     segmenter: Any = None
+    # open-loop error over k = 1..rollout_steps consecutive steps (eval_<split>_rollout.*); 0: none
+    rollout_steps: int = 5
 
 
 ConfigStore.instance().store(name="train_nie_schema", node=TrainNIEConfig)

@@ -26,7 +26,9 @@ from data.dataset import TransitionDataset, batch_loader
 from nie_models.keypoints import extract_keypoints, keypoints_from_categories
 from nie_models.nie import nie_loss
 from nie_models.segmenter import Segmenter, load_segmenter, predict_categories
+from train_nie import rollout
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
+from train_nie.plots import rollout_plot
 
 PREDICTORS = ("nie", "static", "egomotion")
 GROUPS = {"all": tuple(range(10)), "navigation": NAV_ACTIONS, "push": PUSH_ACTIONS}
@@ -141,6 +143,21 @@ def evaluate_splits(cfg: dict) -> None:
                 for g in (g for g in table if g != "detection"):
                     row = table[g]
                     w.writerow([g, row["transitions"], row["slots"], *(f"{row[p]:.6f}" for p in PREDICTORS)])
+        if cfg["rollout_steps"]:
+            write_rollout(module, ds, cfg["rollout_steps"], cfg["batch_size"], out, split)
+
+
+def write_rollout(module: NIEPretraining, ds: TransitionDataset, steps: int, batch_size: int, out: Path, split: str):
+    """``eval_<split>_rollout.md``, ``.csv`` and ``.png``: the error against k (train_nie.rollout)."""
+    table = rollout.rollout_errors(module, ds, steps, batch_size)
+    text = rollout.markdown(table, split)
+    print(text)
+    (out / f"eval_{split}_rollout.md").write_text(text)
+    with open(out / f"eval_{split}_rollout.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["k", *rollout.PREDICTORS])
+        w.writerows([k, *(f"{table[k][p]:.6f}" for p in rollout.PREDICTORS)] for k in range(1, steps + 1))
+    rollout_plot(table, out / f"eval_{split}_rollout.png", f"{split}: open-loop keypoint error")
 
 
 main = hydra_command("eval_nie", evaluate_splits)

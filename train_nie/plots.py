@@ -151,3 +151,20 @@ def sample_predictions(module, dataset, count: int, seed: int = 0) -> list[dict]
             }
         )
     return out
+
+
+def rollout_plot(table: dict, out: Path, title: str = "") -> None:
+    """Keypoint error against the number of open-loop steps k (train_nie.rollout's table)."""
+    steps = [k for k in table if isinstance(k, int)]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    lines = (("nie", "o-", "NIE"), ("static", "s--", "static"), ("egomotion", "^:", "ego-motion only"))
+    for name, style, label in lines:
+        ax.plot(steps, [table[k][name] for k in steps], style, label=label)
+    ax.set_xlabel("open-loop steps k")
+    ax.set_ylabel("keypoint L1 (m per coordinate)")
+    ax.set_xticks(steps)
+    ax.set_title(title, fontsize=9)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
