@@ -208,7 +208,7 @@ def test_learned_masks_score_the_slots_they_find(tiny_dataset, tmp_path):
 
 
 def test_open_loop_windows_stay_in_one_episode_and_an_identity_engine_is_static(tiny_dataset):
-    from train_nie.rollout import rollout_errors, window_starts
+    from train_nie.open_loop import rollout_errors, window_starts
 
     val = TransitionDataset(tiny_dataset, "val")
     rows = val[list(range(len(val)))]

@@ -26,7 +26,7 @@ from data.dataset import TransitionDataset, batch_loader
 from nie_models.keypoints import extract_keypoints, keypoints_from_categories
 from nie_models.nie import nie_loss
 from nie_models.segmenter import Segmenter, load_segmenter, predict_categories
-from train_nie import rollout
+from train_nie import open_loop
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
 from train_nie.plots import rollout_plot
 
@@ -148,15 +148,15 @@ def evaluate_splits(cfg: dict) -> None:
 
 
 def write_rollout(module: NIEPretraining, ds: TransitionDataset, steps: int, batch_size: int, out: Path, split: str):
-    """``eval_<split>_rollout.md``, ``.csv`` and ``.png``: the error against k (train_nie.rollout)."""
-    table = rollout.rollout_errors(module, ds, steps, batch_size)
-    text = rollout.markdown(table, split)
+    """``eval_<split>_rollout.md``, ``.csv`` and ``.png``: the error against k (train_nie.open_loop)."""
+    table = open_loop.rollout_errors(module, ds, steps, batch_size)
+    text = open_loop.markdown(table, split)
     print(text)
     (out / f"eval_{split}_rollout.md").write_text(text)
     with open(out / f"eval_{split}_rollout.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["k", *rollout.PREDICTORS])
-        w.writerows([k, *(f"{table[k][p]:.6f}" for p in rollout.PREDICTORS)] for k in range(1, steps + 1))
+        w.writerow(["k", *open_loop.PREDICTORS])
+        w.writerows([k, *(f"{table[k][p]:.6f}" for p in open_loop.PREDICTORS)] for k in range(1, steps + 1))
     rollout_plot(table, out / f"eval_{split}_rollout.png", f"{split}: open-loop keypoint error")
 
 

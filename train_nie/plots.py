@@ -154,7 +154,7 @@ def sample_predictions(module, dataset, count: int, seed: int = 0) -> list[dict]
 
 
 def rollout_plot(table: dict, out: Path, title: str = "") -> None:
-    """Keypoint error against the number of open-loop steps k (train_nie.rollout's table)."""
+    """Keypoint error against the number of open-loop steps k (train_nie.open_loop's table)."""
     steps = [k for k in table if isinstance(k, int)]
     fig, ax = plt.subplots(figsize=(5, 3.5))
     lines = (("nie", "o-", "NIE"), ("static", "s--", "static"), ("egomotion", "^:", "ego-motion only"))
