@@ -64,9 +64,15 @@ def test_reach_is_decided_from_depth(env, tmp_path):
 
 
 def test_a_bad_segmentation_mode_is_refused_in_one_line(tmp_path):
+    from omegaconf import OmegaConf
+
+    from cli import compose
     from rl.eval import check_config
 
+    def config(**settings):
+        return OmegaConf.to_container(compose("rl_eval", ["run=random"])) | settings
+
     with pytest.raises(ValueError, match="segmentation='gt'; valid: ground_truth, learned"):
-        check_config({"run": "random", "segmentation": "gt", "segmenter": "x"})
+        check_config(config(segmentation="gt"))
     with pytest.raises(FileNotFoundError, match="no such file; train one with `python -m train_seg"):
-        check_config({"run": "random", "segmentation": "learned", "segmenter": str(tmp_path / "none.pt")})
+        check_config(config(segmentation="learned", segmenter=str(tmp_path / "none.pt")))
