@@ -57,6 +57,14 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         ),
         f"- schema version {SCHEMA_VERSION}; code `{manifest['code_version']}`; seed {manifest['seed']}; "
         f"created {manifest['created_utc']}",
+        *(
+            [
+                f"- re-rendered from `{cfg['rerender_from']}` (`python -m collect.rerender`): the source's rows, "
+                "images, intrinsics and visibility rendered again from its stored states, no physics run"
+            ]
+            if cfg.get("rerender_from")
+            else []
+        ),
         "",
         "| split | scenes | episodes | transitions |",
         "|---|---|---|---|",

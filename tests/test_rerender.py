@@ -39,6 +39,8 @@ def test_at_the_sources_settings_every_row_comes_back_byte_for_byte(source, tmp_
     assert [r["rgb"].tobytes() for r in rows(out, "mcap")] == [r["rgb"].tobytes() for r in before]
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["config"]["rerender_from"] == str(source) and manifest["rows"] == 48
+    assert f"re-rendered from `{source}`" in (out / "README.md").read_text()
+    assert "re-rendered" not in (source / "README.md").read_text()
 
 
 def test_another_resolution_keeps_the_rows_and_renders_the_same_states(source, tmp_path):
