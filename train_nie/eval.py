@@ -11,6 +11,11 @@ coordinate) alike, i.e. the mean absolute error per coordinate. A slot counts
 when its category was observed before the action; for a push only the pushed
 object's slot counts. Multiply by 3 for the mean L1 norm per keypoint. (The
 paper does not say how its 0.148 / 0.114 are averaged.)
+
+``segmenter=FILE`` scores the same engine on keypoints from a learned
+segmenter's masks as well (``eval_<split>_learned_seg.*``), and
+``rollout_steps=K`` the open-loop error over k = 1..K steps
+(``eval_<split>_rollout.*``, :mod:`train_nie.open_loop`).
 """
 
 from __future__ import annotations
@@ -119,7 +124,10 @@ def markdown(table: dict, split: str, masks: str = "the simulator's masks") -> s
 
 
 def evaluate_splits(cfg: dict) -> None:
-    """Write ``eval_<split>.md`` and ``.csv`` for each of the config's splits."""
+    """Write ``eval_<split>.md`` and ``.csv`` for each of the config's splits; with a segmenter
+    ``eval_<split>_learned_seg.*`` too, and with rollout_steps ``eval_<split>_rollout.*``."""
+    if isinstance(cfg["rollout_steps"], bool) or not isinstance(cfg["rollout_steps"], int) or cfg["rollout_steps"] < 0:
+        raise ValueError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 0 (0: no open-loop table)")
     module = load_module(cfg["checkpoint"])
     segmenter = load_segmenter(cfg["segmenter"])[0] if cfg["segmenter"] else None
     out = Path(cfg["out"] or Path(cfg["checkpoint"]).parent)
