@@ -149,6 +149,10 @@ def test_short_training_lowers_the_validation_loss_and_checkpoints_reload(tiny_d
         NIEPretraining.load_from_checkpoint(tmp_path / "m.ckpt"),
     ):
         assert evaluate(loaded, val, num_workers=0) == reference
+    per_category = {g: row for g, row in reference.items() if g.startswith("push: ")}
+    assert per_category and sum(row["slots"] for row in per_category.values()) == reference["push"]["slots"]
+    pushed = sum(row["nie"] * row["slots"] for row in per_category.values()) / reference["push"]["slots"]
+    assert pushed == pytest.approx(reference["push"]["nie"], rel=1e-5)  # the categories split the push row
 
 
 def test_train_nie_runs_end_to_end(tiny_dataset, tmp_path):

@@ -31,6 +31,7 @@ from data.dataset import TransitionDataset, batch_loader
 from nie_models.keypoints import extract_keypoints, keypoints_from_categories
 from nie_models.nie import nie_loss
 from nie_models.segmenter import Segmenter, load_segmenter, predict_categories
+from sim.catalog import CATEGORIES
 from train_nie import open_loop
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
 from train_nie.plots import rollout_plot
@@ -82,15 +83,24 @@ def evaluate(
             "static": prep["keypoints"][:, :, None].expand_as(predicted),
             "egomotion": prep["egomotion"][:, :, None].expand_as(predicted),
         }
-        for g, (actions, mask) in ({g: (a, prep["mask"]) for g, a in GROUPS.items()} | masks).items():
-            sel = torch.isin(prep["action"], torch.tensor(actions))
+        selections = {g: (torch.isin(prep["action"], torch.tensor(a)), prep["mask"]) for g, a in GROUPS.items()}
+        selections |= {g: (torch.isin(prep["action"], torch.tensor(a)), m) for g, (a, m) in masks.items()}
+        pushes = selections["push"][0]
+        pushed = prep["pushed_category"][pushes]
+        for c in pushed[pushed >= 0].unique().tolist():  # pushes that moved an object, by its category
+            selections[f"push: {CATEGORIES[c]}"] = (pushes & (prep["pushed_category"] == c), prep["mask"])
+        for g, (sel, mask) in selections.items():
+            if g not in counts:
+                counts[g], transitions[g] = 0, 0
+                sums |= {(g, p): 0.0 for p in PREDICTORS}
             for name, pred in preds.items():
                 value, n = nie_loss(pred, prep["target"], mask, prep["action"], prep["pushed_category"], sel)
                 sums[(g, name)] += float(value) * int(n)
             counts[g] += int(n)
             transitions[g] += int(sel.sum())
     table = {}
-    for g in groups:
+    by_category = sorted(g for g in counts if g.startswith("push: "))
+    for g in [*groups, *by_category]:
         n = max(counts[g], 1)
         table[g] = {p: sums[(g, p)] / n for p in PREDICTORS} | {"slots": counts[g], "transitions": transitions[g]}
     if segmenter is not None:
