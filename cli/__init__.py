@@ -169,3 +169,22 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         sha, changed = "", ""
     return f"pushnav {pkg}" + (f" git {sha}{'+dirty' if changed else ''}" if sha else "")
+
+
+def generated_block(readme: str, key: str) -> str | None:
+    """The part of a README a command generates: between ``<!-- KEY -->`` and ``<!-- end KEY -->``; None if absent."""
+    start, end = f"<!-- {key} -->\n", f"<!-- end {key} -->"
+    if start not in readme:
+        return None
+    return readme.split(start, 1)[1].split(end, 1)[0]
+
+
+def renew_generated_block(readme_path: Path, key: str, text: str) -> bool:
+    """Put ``text`` between ``key``'s markers in the README at ``readme_path``; False if it has none."""
+    readme = readme_path.read_text()
+    old = generated_block(readme, key)
+    if old is None:
+        return False
+    start = f"<!-- {key} -->\n"
+    readme_path.write_text(readme.replace(start + old, start + text, 1))
+    return True

@@ -7,6 +7,10 @@ encodes the keypoint centroids before and after, attends over the object
 slots for each action and summarises each action in 64 numbers: 10 x 64 =
 640 features for the policy.
 
+``NIEConfig.predictor`` swaps the affine predictor for another of the dynamics
+benchmark's (``nie_models.predictors``: displacement, rigid pose, relational);
+the encoding into the policy's features stays the same.
+
 Shapes: B batch, C = 20 categories, A = 10 actions, K = 8 keypoints.
 """
 
@@ -19,6 +23,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from nie_models.keypoints import NUM_KEYPOINTS
+from nie_models.predictors import PREDICTORS
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.catalog import NUM_CATEGORIES
 
@@ -35,6 +40,9 @@ class NIEConfig:
     state_dim: int = 64  # centroid encoding
     summary_dim: int = 64  # per action, into the policy
     heads: int = 4
+    # how keypoints are predicted: "affine" (the paper's 3x4 transform per slot and action) or one of
+    # nie_models.predictors' ("displacement", "rigid", "relational"); encode() is the same for all
+    predictor: str = "affine"
 
 
 IDENTITY_3X4 = torch.tensor([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0]])
@@ -45,8 +53,25 @@ class NeuralInteractionEngine(nn.Module):
         super().__init__()
         cfg = self.config = config or NIEConfig()
         e = cfg.embed_dim
+        self.head = None  # another predictor in place of the affine one (nie_models.predictors)
+        if cfg.predictor == "affine":
+            self._build_affine(cfg)
+        elif cfg.predictor in PREDICTORS:
+            self.category_embed = nn.Embedding(NUM_CATEGORIES, e)  # encode()'s
+            self.head = PREDICTORS[cfg.predictor](cfg)
+        else:
+            raise ValueError(f"nie.predictor={cfg.predictor!r}; valid: affine, {', '.join(PREDICTORS)}")
+        self.state_encoder = nn.Sequential(nn.Linear(3, 32), nn.ReLU(), nn.Linear(32, cfg.state_dim), nn.ReLU())
+        token = 2 * cfg.state_dim + e
+        self.attention = nn.MultiheadAttention(token, cfg.heads, batch_first=True)
+        self.summary = nn.Sequential(nn.Linear(token, cfg.summary_dim), nn.ReLU())
+        self.out_dim = NUM_ACTIONS * cfg.summary_dim
+
+    def _build_affine(self, cfg: NIEConfig) -> None:
+        """The paper's predictor (its modules made in this order, so a seed gives the same weights)."""
+        e = cfg.embed_dim
         self.keypoint_embed = nn.Sequential(nn.Linear(3 * NUM_KEYPOINTS, 32), nn.Tanh(), nn.Linear(32, e), nn.Tanh())
-        self.category_embed = nn.Embedding(NUM_CATEGORIES, e)
+        self.category_embed = nn.Embedding(NUM_CATEGORIES, e)  # also encode()'s
         self.action_embed = nn.Embedding(NUM_ACTIONS, e)
         in_dim = 3 * e + (cfg.visual_dim if cfg.use_visual else 0)  # 704 with the visual feature
         self.affine = nn.Sequential(
@@ -61,14 +86,11 @@ class NeuralInteractionEngine(nn.Module):
         nn.init.zeros_(self.affine[-1].weight)
         with torch.no_grad():
             self.affine[-1].bias.copy_(IDENTITY_3X4.flatten())
-        self.state_encoder = nn.Sequential(nn.Linear(3, 32), nn.ReLU(), nn.Linear(32, cfg.state_dim), nn.ReLU())
-        token = 2 * cfg.state_dim + e
-        self.attention = nn.MultiheadAttention(token, cfg.heads, batch_first=True)
-        self.summary = nn.Sequential(nn.Linear(token, cfg.summary_dim), nn.ReLU())
-        self.out_dim = NUM_ACTIONS * cfg.summary_dim
 
     def predict(self, keypoints: torch.Tensor, mask: torch.Tensor, visual: torch.Tensor | None = None) -> torch.Tensor:
         """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3)."""
+        if self.head is not None:
+            return self.head(keypoints, mask, visual) * mask[:, :, None, None, None]
         b = keypoints.shape[0]
         kp_feat = self.keypoint_embed(keypoints.reshape(b, NUM_CATEGORIES, -1))  # B,C,E
         parts = [kp_feat, self.category_embed.weight, self.action_embed.weight]  # B,C,E / C,E / A,E

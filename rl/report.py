@@ -18,7 +18,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from cli import run_main
+from cli import generated_block, renew_generated_block, run_main
 from nie_models import zoo
 from rl.config import config_group
 from rl.tasks import TASKS
@@ -187,21 +187,12 @@ def suite_report(folder: Path) -> str:
 
 def readme_block(readme: str, suite: str) -> str | None:
     """The generated part of the project README for ``suite`` (between its markers), or None."""
-    start, end = f"<!-- rl.report results/{suite} -->\n", f"<!-- end rl.report results/{suite} -->"
-    if start not in readme:
-        return None
-    return readme.split(start, 1)[1].split(end, 1)[0]
+    return generated_block(readme, f"rl.report results/{suite}")
 
 
 def update_readme(readme_path: Path, folder: Path, text: str) -> bool:
     """Put ``text`` between the suite's markers in the project README; False if it has none."""
-    readme = readme_path.read_text()
-    old = readme_block(readme, folder.name)
-    if old is None:
-        return False
-    start = f"<!-- rl.report results/{folder.name} -->\n"
-    readme_path.write_text(readme.replace(start + old, start + text, 1))
-    return True
+    return renew_generated_block(readme_path, f"rl.report results/{folder.name}", text)
 
 
 def main(argv=None) -> int:

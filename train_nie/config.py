@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from omegaconf import MISSING
+
 from hydra.core.config_store import ConfigStore
 
 from nie_models.nie import NIEConfig
@@ -71,5 +73,31 @@ class EvalNIEConfig:
     rollout_steps: int = 5
 
 
+@dataclass
+class BenchmarkModel:
+    """One entry of the dynamics benchmark's leaderboard (conf/dynamics_benchmark.yaml)."""
+
+    label: str = MISSING  # its row in the tables
+    about: str = MISSING  # one line: what it is
+    train: list[str] = field(default_factory=list)  # the `python -m train_nie` overrides that make it
+
+
+@dataclass
+class DynamicsBenchmarkConfig:
+    data: str = "datasets/bedrooms_64"  # one dataset made by `python -m collect`: its splits are the benchmark's
+    out: str = "results/dynamics_${basename:${data}}"  # records (one JSON per model), README.md, plot
+    runs: str = "runs/dynamics/${basename:${data}}"  # each model's training folder (checkpoints: not committed)
+    models: dict[str, BenchmarkModel] = field(default_factory=dict)  # the leaderboard
+    only: list[str] = field(default_factory=list)  # a part of the leaderboard (default: all of it)
+    train: list[str] = field(default_factory=list)  # overrides for every model's training, e.g. [max_epochs=2]
+    splits: list[str] = field(default_factory=lambda: ["val", "test"])  # val: seen variants; test: unseen
+    rollout_steps: int = 5  # open-loop error over k = 1..rollout_steps
+    batch_size: int = 64
+    num_workers: int = 0
+    max_objects: int = 16
+    report_only: bool = False  # only rebuild the tables and plot from the records in `out`
+
+
 ConfigStore.instance().store(name="train_nie_schema", node=TrainNIEConfig)
+ConfigStore.instance().store(name="dynamics_benchmark_schema", node=DynamicsBenchmarkConfig)
 ConfigStore.instance().store(name="eval_nie_schema", node=EvalNIEConfig)
