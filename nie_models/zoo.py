@@ -107,6 +107,13 @@ def main() -> int:
     print("models (python -m rl.train model=NAME; +nie=pretrained|scratch selects the NIE):")
     for name in model_names():
         print(f"  {name:<12} {zoo_model(name).about}")
+    from nie_models.predictors import PREDICTORS
+
+    print(
+        "\nengines (python -m train_nie nie.predictor=NAME; +nie=pretrained loads any): affine (the paper's), "
+        + ", ".join(PREDICTORS)
+        + "; their leaderboard: python -m train_nie.benchmark"
+    )
     print(f"\ncheckpoints under {CHECKPOINTS}/:" + ("" if found else " none yet"))
     for path in found:
         print(f"  {path}")

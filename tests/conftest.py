@@ -118,3 +118,20 @@ def constant_segmenter(path, category: int | None, resolution: int = 40) -> str:
         model.head.bias[0 if category is None else category + 1] = 10.0
     save_segmenter(model, path, resolution=resolution)
     return str(path)
+
+
+TINY_RES = 40  # the smallest the CNN takes, to keep the tests fast
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A small real dataset (4 kitchens of every split, 3 episodes of 30 steps each) for the NIE's tests."""
+    from collect.config import collect_config
+    from collect.run import collect
+
+    out = tmp_path_factory.mktemp("nie") / "ds"
+    cfg = collect_config(
+        ["scenes='kitchen_02,kitchen_03,kitchen_22,kitchen_27'", "episodes_per_scene=3", "steps_per_episode=30"]
+        + [f"resolution={TINY_RES}", "format=parquet", "progress=false", f"out={out}"]
+    )
+    return collect(cfg)

@@ -6,26 +6,14 @@ from pathlib import Path
 import lightning as L
 import pytest
 import torch
+from conftest import TINY_RES as RES
 
-from collect.config import collect_config
-from collect.run import collect
 from data.dataset import TransitionDataModule, TransitionDataset
 from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig, nie_loss
 from train_nie.eval import evaluate
 from train_nie.module import NIEPretraining
 
 ROOT = Path(__file__).resolve().parents[1]
-RES = 40  # the smallest the CNN takes, to keep the tests fast
-
-
-@pytest.fixture(scope="module")
-def tiny_dataset(tmp_path_factory):
-    out = tmp_path_factory.mktemp("nie") / "ds"
-    cfg = collect_config(
-        ["scenes='kitchen_02,kitchen_03,kitchen_22,kitchen_27'", "episodes_per_scene=3", "steps_per_episode=30"]
-        + [f"resolution={RES}", "format=parquet", "progress=false", f"out={out}"]
-    )
-    return collect(cfg)
 
 
 def random_inputs(b=3, seed=0):

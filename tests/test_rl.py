@@ -275,6 +275,9 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
 
     nie_path = tmp_path / "nie.pt"
     torch.save(NIEPretraining(RES).export(), nie_path)
+    # and another engine of the dynamics benchmark: the zoo loads any of them by its file
+    relational_path = tmp_path / "relational.pt"
+    torch.save(NIEPretraining(RES, {"predictor": "relational", "use_visual": False}).export(), relational_path)
     common = [
         f"episodes={eps_dir / 'train.jsonl'}",
         f"resolution={RES}",
@@ -284,7 +287,11 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
         "ppo.rollout=15",
         "progress=false",
     ]
-    for extra, name in (([], "ppo"), (["+nie=pretrained", f"nie.checkpoint={nie_path}"], "nie")):
+    engines = [
+        (["+nie=pretrained", f"nie.checkpoint={p}"], name)
+        for p, name in ((nie_path, "nie"), (relational_path, "relational"))
+    ]
+    for extra, name in (([], "ppo"), *engines):
         out = tmp_path / name
         r = subprocess.run(
             [sys.executable, "-m", "rl.train", *common, *extra, f"out={out}"],
@@ -323,6 +330,8 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
     assert final["policy_config"]["nie"] and final["config"]["nie"]["freeze"] is True
     assert final.keys() | {"training"} == resumable.keys() and "training" not in final  # one format
     assert final["policy_config"] == resumable["policy_config"]
+    relational = checkpoint.load(tmp_path / "relational" / "policy.pt")["policy_config"]["nie_config"]
+    assert relational["predictor"] == "relational" and relational["use_visual"] is False
 
 
 def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys):
