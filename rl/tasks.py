@@ -9,7 +9,11 @@ follows the paper (section 4):
   search over pushes checks that the agent can open a path (else the episode
   is discarded). Targets are cell centres, so the 0.2 m success radius is
   reachable.
-- **ObjPlace**: one object and a target point at least 2 m from it.
+- **ObjPlace**: one object and a target point at least 2 m from it, and
+  distractors: other movable objects of other categories, some of them on
+  the object's shortest path to the target (in the way), the rest anywhere.
+  The target cell stays free. Its shortest path length (SPL's L) is measured
+  without the distractors, which can be pushed aside.
 
 Every random choice follows from the episode seed.
 """
@@ -65,6 +69,10 @@ class GenerationConfig:
     search_cells: int = 6  # agent cells tried around each object
     max_pushes: int = 150  # simulated pushes the search may spend on one seed (more: the seed is skipped)
     tries: int = 40
+    # ObjPlace: movable objects besides the one to move (categories other than its), and how many
+    # of them go on its shortest path to the target; the paper's scenes hold their own objects too
+    distractors: int = 3
+    distractors_in_way: int = 1
 
 
 def episode_id(task: str, scene: str, index: int) -> str:
@@ -281,8 +289,12 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     length = grid.geodesic((agent.x, agent.y), obj_xy) + grid.geodesic(obj_xy, target)
     if not np.isfinite(length):
         return None
-    yaw = float(pb_yaw(pose))
-    objects = ((obj.category, obj.spec.variant, float(pose[0]), float(pose[1]), yaw),)
+    if not _spawn_distractors(world, rng, obj.category, obj_xy, target, split_variants(spec.split), cfg):
+        return None
+    poses = world.object_poses()
+    objects = tuple(
+        (o.category, o.spec.variant, float(p[0]), float(p[1]), float(pb_yaw(p))) for o, p in zip(world.objects, poses)
+    )
     return EpisodeSpec(
         "objplace",
         episode_id("objplace", scene, index),
@@ -295,6 +307,39 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
         target_object=0,
         shortest_path_m=float(length),
     )
+
+
+def _spawn_distractors(world: World, rng, category: str, obj_xy, target, variants, cfg: GenerationConfig) -> bool:
+    """ObjPlace's other objects: ``distractors_in_way`` on the object's path to the target (at
+    least 0.6 m from both ends), the rest anywhere; none on the target cell. False if they don't fit."""
+    grid = world.grid
+    others = [c for c in CATEGORIES if c != category]
+    target_cell = grid.cell_of(*target)
+    path = [_cell_centre(world, c) for c in grid.path(obj_xy, target)]
+    in_way = [p for p in path if math.dist(p, obj_xy) >= 0.6 and math.dist(p, target) >= 0.6]
+    placed = 0
+    for k in rng.permutation(len(in_way)):
+        if placed == min(cfg.distractors_in_way, cfg.distractors):
+            break
+        x, y = in_way[k]
+        try:
+            other, variant = others[rng.integers(len(others))], int(rng.choice(variants))
+            world.spawn_object(other, variant, float(x), float(y), float(rng.uniform(0, 2 * math.pi)))
+        except ValueError:
+            continue
+        if not grid.is_free(*target_cell):
+            world.remove_last_object()
+            continue
+        placed += 1
+    if placed < min(cfg.distractors_in_way, cfg.distractors):
+        return False
+    for _ in range(cfg.distractors - placed):
+        if not world.spawn_random_objects(1, rng, variants=variants, categories=others):
+            return False
+        if not grid.is_free(*target_cell):
+            world.remove_last_object()
+            return False
+    return True
 
 
 def pb_yaw(pose: np.ndarray) -> float:

@@ -71,6 +71,20 @@ def test_objplace_targets_are_at_least_2m_from_the_object(objplace_episodes):
         assert np.hypot(x - spec.target[0], y - spec.target[1]) >= 2.0 - 0.26  # the object sits within a cell
 
 
+def test_objplace_episodes_hold_distractors_some_in_the_way(sim, objplace_episodes):
+    cfg, w = GenerationConfig(), sim
+    for spec in objplace_episodes:
+        assert spec.target_object == 0 and len(spec.objects) == 1 + cfg.distractors
+        target_category = spec.objects[0][0]
+        assert all(o[0] != target_category for o in spec.objects[1:])  # the object to move is unambiguous
+        load_episode(w, spec)
+        assert w.grid.is_free(*w.grid.cell_of(*spec.target))
+        cell = w.grid.nearest_free_cell(*spec.objects[0][2:4])
+        path = np.array([w.grid.center(*c) for c in w.grid.path(w.grid.center(*cell), spec.target)])
+        near_path = [o for o in spec.objects[1:] if np.linalg.norm(path - o[2:4], axis=1).min() <= 0.3]
+        assert len(near_path) >= cfg.distractors_in_way, spec.episode_id
+
+
 def test_objplace_targets_respect_the_maximum_distance(sim):
     cfg = GenerationConfig(min_distance_m=2.0, max_distance_m=2.5)
     eps = [e for e in (generate_objplace(sim, "kitchen_03", 2000 + i, i, cfg) for i in range(4)) if e is not None]
