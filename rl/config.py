@@ -145,6 +145,8 @@ class SuiteSpec:
     task: str = MISSING  # obsnav | objplace (every run's task=)
     seeds: list[int] = MISSING
     methods: dict[str, list[str]] = MISSING  # folder name -> rl.train overrides of that method
+    # methods run with other seeds than `seeds` (e.g. fewer for baselines): method -> its seeds
+    method_seeds: dict[str, list[int]] = field(default_factory=dict)
     train: list[str] = MISSING  # rl.train overrides of every run (episodes, total_steps, envs, ...)
     eval: list[str] = MISSING  # rl.eval overrides of every run (episodes, count >= 250, ...)
     # methods evaluated a second time on the same episodes with the learned segmenter's masks

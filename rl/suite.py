@@ -36,7 +36,13 @@ MAX_CURVE_ROWS = 200  # the record keeps at most this many rows of metrics.csv, 
 
 def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
     """(method, seed) of every run of the suite, or of the part ``only`` names."""
-    runs = [(m, int(s)) for m in suite["methods"] for s in suite["seeds"]]
+    unknown = [m for m in suite.get("method_seeds", {}) if m not in suite["methods"]]
+    if unknown:
+        raise ValueError(
+            f"suite {suite['name']}: method_seeds names {unknown}, not methods; valid: {list(suite['methods'])}"
+        )
+    seeds = {m: suite.get("method_seeds", {}).get(m, suite["seeds"]) for m in suite["methods"]}
+    runs = [(m, int(s)) for m in suite["methods"] for s in seeds[m]]
     if only is None:
         return runs
     method, _, seed = str(only).partition("/")

@@ -36,6 +36,10 @@ def test_plan_covers_the_grid_and_only_picks_a_part(tmp_path, episodes_file):
     assert plan(suite, "cpca") == [("cpca", 0), ("cpca", 1)] and plan(suite, "rgbd/1") == [("rgbd", 1)]
     with pytest.raises(ValueError, match="valid: a method or one of rgbd/0, rgbd/1, cpca/0, cpca/1"):
         plan(suite, "nie/0")
+    suite["method_seeds"] = {"cpca": [0]}  # fewer seeds for one method
+    assert plan(suite, None) == [("rgbd", 0), ("rgbd", 1), ("cpca", 0)]
+    with pytest.raises(ValueError, match="method_seeds names \\['nie'\\], not methods"):
+        plan(suite | {"method_seeds": {"nie": [0]}}, None)
 
 
 def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, capsys):

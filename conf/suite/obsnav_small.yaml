@@ -4,13 +4,15 @@
 # learned segmenter's masks too.
 name: obsnav_small
 task: obsnav
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 methods:
   rgbd: []                                   # PPO
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
+  nie-finetuned: [+nie=finetuned, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]     # NIE (pretrained, fine-tuned)
   nie-scratch: [+nie=scratch]                # NIE (joint): the paper's method, L_PPO + 3 L_NIE
   rgbd_s: [model=rgbd_s]                     # RGB-D-S: a segmentation stream beside RGB-D
   rgbd_k: [model=rgbd_k]                     # RGB-D-K: the NIE network trained by PPO alone
+method_seeds: {rgbd_s: [0, 1, 2], rgbd_k: [0, 1, 2]}   # the baselines: 3 seeds (issue 12's minimum)
 train: [episodes=episodes/obsnav_small/train.jsonl, total_steps=30000, max_episode_steps=100, num_envs=4,
         vector=sync, torch_threads=1, progress=false]
 eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0, torch_threads=1]
