@@ -28,16 +28,21 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 
 def method_label(method: str) -> str:
-    """A run's row name in the tables, from its folder name's method part: ``<model>[-<nie>]``.
+    """A run's row name in the tables, from its folder name's method part: ``<model>[-<nie>[-<engine>]]``.
 
     The model's label (conf/model) and, for ``+nie=...`` runs, the nie option's
-    (conf/nie): ``nie-pretrained`` is "NIE (pretrained)". Unknown methods keep their key.
+    (conf/nie): ``nie-pretrained`` is "NIE (pretrained, frozen)"; an engine other
+    than the affine one (``nie.predictor``, the dynamics benchmark's) is named
+    after it: ``nie-pretrained-relational``. Unknown methods keep their key.
     """
     model, _, nie = method.partition("-")
+    nie, _, engine = nie.partition("-")
     if model not in zoo.model_names():
         return method
     label = zoo.zoo_model(model).label
     extra = config_group("nie").get(nie, {}).get("label") if nie else None
+    if extra and engine:
+        extra = f"{extra}; {engine} engine"
     return f"{label} ({extra})" if extra else label
 
 

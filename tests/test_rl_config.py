@@ -64,6 +64,7 @@ def test_tasks_and_models_are_config_groups():
         and cfg["episodes"] == "episodes/objplace/train.jsonl"
     )
     methods = ("rgbd", "nie-pretrained", "nie-finetuned", "nie-scratch", "nie_alpha10-scratch", "foo")
+    methods += ("nie-pretrained-relational",)
     assert [method_label(m) for m in methods] == [  # DESIGN.md's names of the NIE variants
         "PPO",
         "NIE (pretrained, frozen)",
@@ -71,6 +72,7 @@ def test_tasks_and_models_are_config_groups():
         "NIE (joint)",
         "NIE 10xL (joint)",
         "foo",
+        "NIE (pretrained, frozen; relational engine)",  # another engine of the dynamics benchmark
     ]
 
 
