@@ -6,7 +6,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 # Lower first; a package may import only packages of a lower layer (and itself). The top
 # layer holds the applications: none imports another.
-LAYERS = [["cli"], ["sim"], ["data"], ["nie_models"], ["collect", "train_nie", "train_seg", "rl"]]
+LAYERS = [["cli"], ["sim"], ["data"], ["nie_models"], ["training"], ["collect", "train_nie", "train_seg", "rl"]]
 RANK = {package: rank for rank, layer in enumerate(LAYERS) for package in layer}
 
 

@@ -32,6 +32,7 @@ from train_seg.data import WindowShuffleSampler
 from train_seg.evaluate import evaluate
 from train_seg.module import SegmenterTraining, iou_metric
 from train_seg.report import markdown_table, summarise
+from training.resume import read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"width": 4, "levels": 2}  # a few thousand weights: steps take milliseconds at 32 px
@@ -178,6 +179,9 @@ def test_train_selects_on_val_tests_exports_and_resumes(dataset, tmp_path):
     cfg["max_epochs"] = 2
     train(cfg)
     assert torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=False)["epoch"] == 1
+    # one metrics.csv across both parts (training.resume, shared with train_nie): both epochs' validation once
+    rows = read_rows(tmp_path / "run" / "logs" / "metrics.csv")
+    assert sorted(int(r["epoch"]) for r in rows if r.get("val/miou")) == [0, 1]
 
 
 def test_data_that_is_a_file_fails_in_one_line(tmp_path):

@@ -16,7 +16,7 @@ from cli import CONF_DIR
 from collect.config import collect_config
 from collect.run import collect
 from train_nie.plots import loss_curves
-from train_nie.resume import AtomicCheckpointIO, CheckpointError
+from training.resume import AtomicCheckpointIO, CheckpointError
 
 RES = 40  # the smallest the CNN takes
 STEPS = 16  # per episode; one train, one val and one test episode: 2 train batches of 8 per epoch

@@ -2,7 +2,7 @@
 
 Writes to ``out`` (default ``runs/train_nie/<dataset>``): Lightning checkpoints
 (best by validation loss, and last; rerunning resumes from last, see
-train_nie.resume), CSV and TensorBoard logs, ``loss_curves.png``,
+training.resume), CSV and TensorBoard logs, ``loss_curves.png``,
 ``keypoints.png`` (true against predicted keypoints on test transitions),
 ``test_metrics.json``, and ``nie.pt``, the engine for the RL stage, which is
 also copied to ``export`` (default ``checkpoints/nie/pretrained.pt``, where
@@ -27,7 +27,7 @@ from data.dataset import TransitionDataModule
 from data.readers import load_manifest
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
-from train_nie.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint
+from training.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint
 
 
 def train(cfg: dict) -> dict:

@@ -10,9 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from omegaconf import MISSING
-
 from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
 
 from nie_models.nie import NIEConfig
 

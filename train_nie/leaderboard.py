@@ -77,10 +77,16 @@ def tables(records: list[dict]) -> str:
         cells += [_f(record["splits"][t]["rollout"]["k"][str(last_k)][col], 4)]
         lines.append(f"| {label} | {vision} | " + " | ".join(cells) + " |")
     ranked = _rows(records)
-    lines += ["", f"Open-loop keypoint L1 (m) on {t} against k ({first['splits'][t]['rollout']['windows']} windows):", ""]
+    lines += [
+        "",
+        f"Open-loop keypoint L1 (m) on {t} against k ({first['splits'][t]['rollout']['windows']} windows):",
+        "",
+    ]
     lines += ["| k | " + " | ".join(label for label, *_ in ranked) + " |", "|---|" + "---:|" * len(ranked)]
     for k in sorted(first["splits"][t]["rollout"]["k"], key=int):
-        lines.append(f"| {k} | " + " | ".join(_f(r["splits"][t]["rollout"]["k"][k][c], 4) for _, _, r, c in ranked) + " |")
+        lines.append(
+            f"| {k} | " + " | ".join(_f(r["splits"][t]["rollout"]["k"][k][c], 4) for _, _, r, c in ranked) + " |"
+        )
     cats = sorted(g for g in first["splits"][t]["one_step"] if g.startswith("push: "))
     lines += ["", f"Push L1 (m) on {t} by pushed category (pose error in cm in brackets):", ""]
     lines += ["| category | pushes | " + " | ".join(label for label, *_ in ranked) + " |"]
@@ -95,7 +101,9 @@ def tables(records: list[dict]) -> str:
     versions = sorted({r["code_version"] for r in records})
     lines += [
         "",
-        "Models: " + "; ".join(f"**{r['label']}**: {r['about']} ({r['parameters']:,} parameters)" for r in records) + ".",
+        "Models: "
+        + "; ".join(f"**{r['label']}**: {r['about']} ({r['parameters']:,} parameters)" for r in records)
+        + ".",
         "",
         f"One training run each (seed 0): a ranking, not an interval. Code: {', '.join(f'`{v}`' for v in versions)}. "
         f"Regenerate: `python -m train_nie.benchmark data={first['dataset']}`.",
@@ -130,7 +138,9 @@ def write_report(folder: Path, readme: Path = Path("README.md")) -> str:
     folder = Path(folder)
     records = load_records(folder)
     text = tables(records)
-    (folder / "README.md").write_text(f"# Dynamics leaderboard\n\n![open-loop error against k](open_loop.png)\n\n{text}")
+    (folder / "README.md").write_text(
+        f"# Dynamics leaderboard\n\n![open-loop error against k](open_loop.png)\n\n{text}"
+    )
     plot(records, folder / "open_loop.png")
     if readme.exists():
         renew_generated_block(readme, f"train_nie.benchmark {folder.as_posix()}", text)

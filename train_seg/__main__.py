@@ -3,8 +3,9 @@
 Trains on the dataset's train split, keeps the epoch with the best validation
 mean IoU (unseen scenes) and tests it on the test split (unseen scenes,
 unseen variant 5). Writes to ``out`` (default ``runs/train_seg/<dataset>``):
-Lightning checkpoints (best and last; rerunning resumes from last), CSV logs
-(``logs/version_N/metrics.csv``, one folder per run), ``test_metrics.json``
+Lightning checkpoints (best and last, written atomically; rerunning resumes
+from last, see training.resume), ``logs/metrics.csv`` (every step once, across
+resumes), ``test_metrics.json``
 and ``test_metrics.md`` (IoU per category), and ``segmenter.pt`` (weights +
 config, ``nie_models.segmenter.load_segmenter`` reads it without Lightning),
 also copied to ``export`` (default ``checkpoints/seg/segmenter.pt``).
@@ -18,15 +19,16 @@ from pathlib import Path
 import lightning as L
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
-from lightning.pytorch.loggers import CSVLogger
 
 import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
 from cli import hydra_command
+from data.atomic import remove_stale_temporaries
 from data.readers import load_manifest
 from nie_models.segmenter import save_segmenter
 from train_seg.data import SegmentationData
 from train_seg.module import SegmenterTraining
 from train_seg.report import markdown_table, summarise, write_json
+from training.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint
 
 
 def train(cfg: dict) -> dict:
@@ -35,6 +37,10 @@ def train(cfg: dict) -> dict:
     out = Path(cfg["out"])
     last = out / "checkpoints" / "last.ckpt"
     resume = last.exists() and cfg["resume"]
+    # metrics.csv rows logged before that checkpoint (a damaged one is refused here, in one line)
+    keep_rows = read_resume_checkpoint(last).get(ROWS_KEY, 0) if resume else 0
+    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out / "checkpoints")  # of a save that was killed
     if cfg["torch_threads"]:
         torch.set_num_threads(cfg["torch_threads"])
     L.seed_everything(cfg["seed"], workers=True)
@@ -50,11 +56,13 @@ def train(cfg: dict) -> dict:
     best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/miou", mode="max")
     # its own callback: Lightning's save_last renews last.ckpt only in epochs that improve on the best
     latest = ModelCheckpoint(out / "checkpoints", "last", enable_version_counter=False)
+    metrics_log = MetricsCSV(out, keep_rows)
     trainer = L.Trainer(
         max_epochs=cfg["max_epochs"],
         default_root_dir=out,
-        logger=CSVLogger(out, name="logs"),  # a new version_N per run: a resumed run keeps the old rows
-        callbacks=[best, latest],
+        logger=metrics_log,
+        callbacks=[best, latest, LogRowsInCheckpoint(metrics_log)],
+        plugins=[AtomicCheckpointIO()],
         **cfg["trainer"],
     )
     trainer.fit(model, dm, ckpt_path=last if resume else None)

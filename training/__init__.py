@@ -1,0 +1,5 @@
+"""What the Lightning trainers (``train_nie``, ``train_seg``) share: runs that resume exactly.
+
+``training.resume``: atomic checkpoints, a damaged ``last.ckpt`` refused in one
+line, and a ``logs/metrics.csv`` that holds every step exactly once across kills.
+"""
