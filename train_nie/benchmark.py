@@ -157,7 +157,7 @@ def run_model(cfg: dict, name: str) -> Path:
             "train_overrides": [*cfg["train"], *entry["train"]],
             "nie_config": module.export()["nie_config"],
             "parameters": sum(p.numel() for p in module.parameters()),
-            "train_seconds": seconds,  # None when trained by an earlier call
+            "train_seconds": seconds,  # of the call that trained it (a resumed run: its last part); None: earlier
             "dataset": str(cfg["data"]),
             "dataset_fingerprint": load_manifest(cfg["data"])["fingerprint"],
             "code_version": code_version(),
