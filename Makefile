@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench clean
+.PHONY: demo test test-slow lint format bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -24,8 +24,11 @@ demo: $(STAMP)  ## the whole pipeline on small settings (~10 min on 2 cores)
 	$(BIN)/python -m rl.train +nie=pretrained total_steps=3000
 	$(BIN)/python -m rl.eval run=runs/rl/obsnav-nie-pretrained count=10 max_episode_steps=200
 
-test: $(STAMP)  ## the test suite
+test: $(STAMP)  ## the test suite (the slow tests left out)
 	$(BIN)/python -m pytest -q
+
+test-slow: $(STAMP)  ## only the slow tests: the committed suites' statistics recomputed from their records
+	$(BIN)/python -m pytest -q -m slow
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 from pathlib import Path
 
@@ -163,18 +164,38 @@ def write_tables(table: dict, out: Path, split: str) -> str:
     return text
 
 
-def suite_tables(folder: Path) -> tuple[str, dict]:
-    """The text of a suite's README.md and its summary.json, from its records alone."""
-    from rl.results import load_records, markdown, markdown_learned_masks, summarise, summarise_learned_masks
+def records_digest(folder: Path) -> str:
+    """sha256 of a suite's record files (names and bytes): summary.json says which records it summarises."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(folder).glob("*/seed*.json")):
+        digest.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def suite_summary(folder: Path) -> dict:
+    """summary.json of a suite: the bootstrap statistics of its records (the slow part), and their digest."""
+    from rl.results import load_records, summarise, summarise_learned_masks
 
     records = load_records(folder)
-    summary = summarise(records)
-    labels = {m: method_label(m) for m in method_order(records)}
-    text = markdown(summary, folder.name, labels)
-    learned = summarise_learned_masks(records)
-    if learned:
-        text += "\n" + markdown_learned_masks(learned, labels)
-    return text, {"methods": summary, "learned_masks": learned}
+    summary = {"methods": summarise(records), "learned_masks": summarise_learned_masks(records)}
+    return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}
+
+
+def suite_text(suite: str, summary: dict) -> str:
+    """The text of a suite's README.md (and of its part of the project README), from its summary alone."""
+    from rl.results import markdown, markdown_learned_masks
+
+    labels = {m: method_label(m) for m in method_order(summary["methods"])}
+    text = markdown(summary["methods"], suite, labels)
+    if summary["learned_masks"]:
+        text += "\n" + markdown_learned_masks(summary["learned_masks"], labels)
+    return text
+
+
+def suite_tables(folder: Path) -> tuple[str, dict]:
+    """The text of a suite's README.md and its summary.json, from its records alone."""
+    summary = suite_summary(folder)
+    return suite_text(Path(folder).name, summary), summary
 
 
 def suite_report(folder: Path) -> str:

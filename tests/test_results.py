@@ -1,24 +1,51 @@
-"""The committed result tables are what rl.report makes of the committed records, in results/ and in README.md."""
+"""The committed result tables are what rl.report makes of the committed records, in results/ and in README.md.
+
+The fast test checks that summary.json summarises exactly the committed records (their digest) and
+that every table is what the summary renders to; the slow one (``make test-slow``) recomputes the
+bootstrap from the records, minutes per suite on 2 cores.
+"""
 
 import json
 from pathlib import Path
 
 import pytest
 
-from rl.report import readme_block, suite_tables
+from rl.report import readme_block, records_digest, suite_tables, suite_text
 
 ROOT = Path(__file__).resolve().parent.parent
 SUITES = sorted({p.parent.parent for p in (ROOT / "results").glob("*/*/seed*.json")})
 
 
 @pytest.mark.parametrize("folder", SUITES, ids=[f.name for f in SUITES])
-def test_committed_tables_are_what_the_records_give(folder):
-    text, summaries = suite_tables(folder)
+def test_committed_tables_render_the_summary_of_exactly_the_committed_records(folder):
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["records_sha256"] == records_digest(folder), (
+        f"results/{folder.name}'s records changed since summary.json: python -m rl.report results/{folder.name}"
+    )
+    text = suite_text(folder.name, summary)
     assert (folder / "README.md").read_text() == text, f"rerun: python -m rl.report results/{folder.name}"
-    assert json.loads((folder / "summary.json").read_text()) == json.loads(json.dumps(summaries))
     assert readme_block((ROOT / "README.md").read_text(), folder.name) == text, (
         f"README.md's tables of {folder.name} are stale: python -m rl.report results/{folder.name}"
     )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("folder", SUITES, ids=[f.name for f in SUITES])
+def test_committed_summary_is_what_the_records_give(folder):
+    text, summary = suite_tables(folder)
+    assert json.loads((folder / "summary.json").read_text()) == summary
+    assert (folder / "README.md").read_text() == text
+
+
+def test_a_changed_record_changes_the_digest(tmp_path):
+    folder = tmp_path / "suite"
+    (folder / "m").mkdir(parents=True)
+    (folder / "m" / "seed0.json").write_text('{"a": 1}')
+    before = records_digest(folder)
+    (folder / "m" / "seed0.json").write_text('{"a": 2}')
+    assert records_digest(folder) != before
+    (folder / "m" / "seed0.json").rename(folder / "m" / "seed1.json")  # the same bytes as another seed
+    assert records_digest(folder) not in (before, records_digest(tmp_path))
 
 
 def test_there_are_records():
