@@ -106,7 +106,8 @@ def tables(records: list[dict]) -> str:
         + ".",
         "",
         f"One training run each (seed 0): a ranking, not an interval. Code: {', '.join(f'`{v}`' for v in versions)}. "
-        f"Regenerate: `python -m train_nie.benchmark data={first['dataset']}`.",
+        f"Regenerate: `python -m train_nie.benchmark data={first['dataset']}` (`report_only=true`: the tables "
+        "alone); the dataset is `python -m collect` of its scenes (its card says which).",
     ]
     return "\n".join(lines) + "\n"
 
