@@ -126,6 +126,7 @@ def plot(records: list[dict], out: Path) -> None:
             values = [record["splits"][split]["rollout"]["k"][k][col] for k in ks]
             ax.plot([int(k) for k in ks], values, marker="o", label=label, linestyle="--" if col != "model" else "-")
         ax.set_title(SPLIT_NAMES.get(split, split), fontsize=9)
+        ax.set_xticks([int(k) for k in ks])
         ax.set_xlabel("k (open-loop steps)")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("keypoint L1 (m)")
