@@ -11,7 +11,7 @@ from cli import CONF_DIR, compose
 from collect.config import CollectConfig
 from rl.config import EpisodesConfig, EvalConfig, SuiteConfig, TrainConfig
 from sim.config import WorldConfig, world_config_from
-from train_nie.config import EvalNIEConfig, TrainNIEConfig
+from train_nie.config import DynamicsBenchmarkConfig, EvalNIEConfig, TrainNIEConfig
 from train_seg.config import TrainSegConfig
 
 # The schema each YAML file composes (its defaults list names it).
@@ -24,6 +24,7 @@ SCHEMAS = {
     "episodes.yaml": EpisodesConfig,
     "rl_suite.yaml": SuiteConfig,
     "train_seg.yaml": TrainSegConfig,
+    "dynamics_benchmark.yaml": DynamicsBenchmarkConfig,
 }
 
 

@@ -1,6 +1,6 @@
 """``python -m train_nie.benchmark data=DIR``: the dynamics leaderboard, trained and scored on one dataset.
 
-Each model of ``conf/dynamics_benchmark.yaml`` is trained by ``python -m
+Each model of the leaderboard (``train_nie.config.DynamicsBenchmarkConfig.models``) is trained by ``python -m
 train_nie`` (one recipe for all, in ``runs/dynamics/<dataset>/<model>``) and
 scored on the dataset's val split (unseen scenes, the seen variants 1-4) and
 test split (unseen scenes, the unseen variant 5), beside the static and

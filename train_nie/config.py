@@ -81,14 +81,48 @@ class BenchmarkModel:
     train: list[str] = field(default_factory=list)  # the `python -m train_nie` overrides that make it
 
 
+def _leaderboard() -> dict[str, BenchmarkModel]:
+    """The dynamics benchmark's models: each is `python -m train_nie` with one recipe and its overrides
+    (nie_models.predictors, nie_models.nie); the static and ego-motion-only predictors are scored beside each."""
+    entries = {
+        "nie": (
+            "NIE (affine)",
+            "the paper's engine, a 3x4 transform per slot and action, from image, keypoints, category and action",
+            [],
+        ),
+        "nie_no_vo": (
+            "NIE w/o VO (affine)",
+            "the same without the image (the paper's ablation)",
+            ["nie.use_visual=false"],
+        ),
+        "displacement": (
+            "keypoint-displacement MLP",
+            "the NIE's inputs and MLP, a displacement per keypoint out instead of a transform",
+            ["nie.predictor=displacement"],
+        ),
+        "rigid": (
+            "SE(3) pose predictor",
+            "no image; an SE(3) motion about the centroid from the slot's pose, category and action",
+            ["nie.predictor=rigid", "nie.use_visual=false"],
+        ),
+        "relational": (
+            "relational (KINet-style GNN)",
+            "no image; one round of messages between observed slots per action, a displacement per keypoint out",
+            ["nie.predictor=relational", "nie.use_visual=false"],
+        ),
+    }
+    return {name: BenchmarkModel(label, about, train) for name, (label, about, train) in entries.items()}
+
+
 @dataclass
 class DynamicsBenchmarkConfig:
     data: str = "datasets/bedrooms_64"  # one dataset made by `python -m collect`: its splits are the benchmark's
     out: str = "results/dynamics_${basename:${data}}"  # records (one JSON per model), README.md, plot
     runs: str = "runs/dynamics/${basename:${data}}"  # each model's training folder (checkpoints: not committed)
-    models: dict[str, BenchmarkModel] = field(default_factory=dict)  # the leaderboard
+    models: dict[str, BenchmarkModel] = field(default_factory=_leaderboard)  # the leaderboard
     only: list[str] = field(default_factory=list)  # a part of the leaderboard (default: all of it)
-    train: list[str] = field(default_factory=list)  # overrides for every model's training, e.g. [max_epochs=2]
+    # overrides for every model's training, e.g. add max_epochs=2
+    train: list[str] = field(default_factory=lambda: ["trainer.enable_progress_bar=false"])
     splits: list[str] = field(default_factory=lambda: ["val", "test"])  # val: seen variants; test: unseen
     rollout_steps: int = 5  # open-loop error over k = 1..rollout_steps
     batch_size: int = 64
