@@ -32,7 +32,6 @@ from nie_models.keypoints import NUM_KEYPOINTS
 from sim.actions import Action
 from sim.catalog import NUM_CATEGORIES
 
-NUM_ACTIONS = len(Action)
 POINTS = 3 * NUM_KEYPOINTS  # one slot's keypoints, flattened
 
 
@@ -74,7 +73,7 @@ class _SlotActionMLP(nn.Module):
         e, h = config.embed_dim, config.hidden_dim
         self.slot_embed = nn.Sequential(nn.Linear(slot_dim, 32), nn.Tanh(), nn.Linear(32, e), nn.Tanh())
         self.category_embed = nn.Embedding(NUM_CATEGORIES, e)
-        self.action_embed = nn.Embedding(NUM_ACTIONS, e)
+        self.action_embed = nn.Embedding(len(Action), e)  # one per action (nie.NUM_ACTIONS)
         first = nn.Linear(3 * e + (config.visual_dim if config.use_visual else 0), h)
         self.mlp = zero_last(nn.Sequential(first, nn.ReLU(), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, out_dim)))
 
@@ -126,7 +125,7 @@ class RelationalPredictor(nn.Module):
         e, h = config.embed_dim, config.hidden_dim
         node_in = POINTS + e + (config.visual_dim if config.use_visual else 0)
         self.category_embed = nn.Embedding(NUM_CATEGORIES, e)
-        self.action_embed = nn.Embedding(NUM_ACTIONS, e)
+        self.action_embed = nn.Embedding(len(Action), e)  # one per action (nie.NUM_ACTIONS)
         self.node = nn.Sequential(nn.Linear(node_in, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
         # message from slot j to slot i under action a: [h_i | h_j | c_j - c_i | action]
         self.message = nn.Sequential(nn.Linear(2 * h + 3 + e, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
