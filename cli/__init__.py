@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -188,3 +189,20 @@ def renew_generated_block(readme_path: Path, key: str, text: str) -> bool:
     start = f"<!-- {key} -->\n"
     readme_path.write_text(readme.replace(start + old, start + text, 1))
     return True
+
+
+def python_m(args: list[str], log: Path | None = None) -> None:
+    """``python -m <args>``, its output to ``log``; a failure raises with the log's last line."""
+    command = [sys.executable, "-m", *map(str, args)]
+    if log is None:
+        done = subprocess.run(command)
+    else:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "a") as out:
+            out.write(f"$ {' '.join(command[1:])}\n")
+            out.flush()
+            done = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT)
+    if done.returncode != 0:
+        tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
+        where = f" (see {log})" if log else ""
+        raise RuntimeError(f"`python -m {' '.join(map(str, args))}` failed{where}: {' '.join(tail)}")

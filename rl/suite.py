@@ -20,14 +20,12 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml composes)
-from cli import code_version, hydra_command
+from cli import code_version, hydra_command, python_m
 from data.atomic import write_json_atomic
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
@@ -59,23 +57,6 @@ def record_path(cfg: dict, method: str, seed: int) -> Path:
 
 def run_folder(cfg: dict, method: str, seed: int) -> Path:
     return Path(cfg["runs"]) / cfg["suite"]["name"] / method / f"seed{seed}"
-
-
-def python_m(args: list[str], log: Path | None = None) -> None:
-    """``python -m <args>``, its output to ``log``; a failure raises with the log's last line."""
-    command = [sys.executable, "-m", *map(str, args)]
-    if log is None:
-        done = subprocess.run(command)
-    else:
-        log.parent.mkdir(parents=True, exist_ok=True)
-        with open(log, "a") as out:
-            out.write(f"$ {' '.join(command[1:])}\n")
-            out.flush()
-            done = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT)
-    if done.returncode != 0:
-        tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
-        where = f" (see {log})" if log else ""
-        raise RuntimeError(f"`python -m {' '.join(map(str, args))}` failed{where}: {' '.join(tail)}")
 
 
 def prepare(suite: dict, dry_run: bool) -> None:

@@ -22,15 +22,13 @@ only scored, and a killed training resumes from its last checkpoint.
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import torch
 
 import train_nie.config  # noqa: F401  (registers the schema conf/dynamics_benchmark.yaml composes)
-from cli import code_version, hydra_command
+from cli import code_version, hydra_command, python_m
 from data.atomic import write_json_atomic
 from data.dataset import TransitionDataset, batch_loader
 from data.readers import load_manifest
@@ -124,17 +122,8 @@ def score(module: NIEPretraining, cfg: dict) -> dict:
 def train(cfg: dict, name: str, folder: Path) -> float:
     """``python -m train_nie`` for one model (it resumes by itself); returns its seconds."""
     args = [f"data={cfg['data']}", f"out={folder}", "export=", *cfg["train"], *cfg["models"][name]["train"]]
-    command = [sys.executable, "-m", "train_nie", *args]
-    folder.mkdir(parents=True, exist_ok=True)
-    log = folder / "benchmark.log"
     start = time.perf_counter()
-    with open(log, "a") as out:
-        out.write(f"$ python -m train_nie {' '.join(args)}\n")
-        out.flush()
-        done = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT)
-    if done.returncode != 0:
-        tail = log.read_text().strip().splitlines()[-1:]
-        raise RuntimeError(f"training {name} failed (see {log}): {' '.join(tail)}")
+    python_m(["train_nie", *args], folder / "benchmark.log")
     return time.perf_counter() - start
 
 

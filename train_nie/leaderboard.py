@@ -39,8 +39,8 @@ def _f(value: float, digits: int = 3) -> str:
     return "–" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
-def _rows(records: list[dict]) -> list[tuple[str, str, dict | None, callable]]:
-    """(label, vision, record, column picker) for the references, then the models by test one-step L1."""
+def _rows(records: list[dict]) -> list[tuple[str, str, dict, str]]:
+    """(label, vision, record, the record's column) for the references, then the models by test one-step L1."""
     first = records[0]
     rows = [(REFERENCE_LABELS[p], "–", first, p) for p in ("static", "egomotion")]
     split = split_order(first)[-1]
