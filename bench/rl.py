@@ -114,7 +114,8 @@ def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
         "depth": torch.rand(n, RES, RES, 1, generator=g) * 5,
         "goal": torch.rand(n, 2, generator=g),
         "keypoints": torch.randn(n, NUM_CATEGORIES, NUM_KEYPOINTS, 3, generator=g),
-        "keypoint_mask": torch.rand(n, NUM_CATEGORIES, generator=g) > 0.6,
+        # as ObsNav frames at 64 px: a few objects in view (0.15 of the 20 slots per frame on average)
+        "keypoint_mask": torch.rand(n, NUM_CATEGORIES, generator=g) > 0.99,
     }
     roll = Rollout(T, {k: obs[k] for k in policy.input_keys}, policy.initial_state(n), 0, policy.nie is not None)
     for k, v in roll.obs.items():

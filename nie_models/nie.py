@@ -88,58 +88,73 @@ class NeuralInteractionEngine(nn.Module):
             self.affine[-1].bias.copy_(IDENTITY_3X4.flatten())
 
     def predict(self, keypoints: torch.Tensor, mask: torch.Tensor, visual: torch.Tensor | None = None) -> torch.Tensor:
-        """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3)."""
+        """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3), zero where
+        a slot is unobserved. The affine predictor treats each slot on its own, so it runs on the
+        observed slots only (``observed_slots``) and scatters their predictions back."""
         if self.head is not None:
             return self.head(keypoints, mask, visual) * mask[:, :, None, None, None]
         b = keypoints.shape[0]
-        kp_feat = self.keypoint_embed(keypoints.reshape(b, NUM_CATEGORIES, -1))  # B,C,E
-        parts = [kp_feat, self.category_embed.weight, self.action_embed.weight]  # B,C,E / C,E / A,E
+        slots, valid = observed_slots(mask.bool())  # B,M
+        rows = torch.arange(b, device=slots.device)[:, None]
+        seen = torch.where(valid[:, :, None, None], keypoints[rows, slots], 0.0)  # B,M,K,3; padding: zeros
+        kp_feat = self.keypoint_embed(seen.flatten(2))  # B,M,E
+        parts = [kp_feat, self.category_embed.weight, self.action_embed.weight]  # B,M,E / C,E / A,E
         if self.config.use_visual:
             if visual is None:
                 raise ValueError("this NIE uses the visual feature; pass visual=(B, visual_dim)")
             parts.insert(0, visual)  # B,D
         # The first layer sees [visual | keypoints | category | action] for every (slot, action).
         # A linear map of a concatenation is the sum of maps of its parts, so each part goes
-        # through its own columns of the weight once and the sums broadcast to (B,C,A):
-        # the same numbers as concatenating B*C*A rows, about 100x fewer operations.
+        # through its own columns of the weight once and the sums broadcast to (B,M,A):
+        # the same numbers as concatenating B*M*A rows, about 100x fewer operations.
         first = self.affine[0]
         w = first.weight.split([p.shape[-1] for p in parts], dim=1)
         terms = [p @ wp.T for p, wp in zip(parts, w)]
         kp, cat, act = terms[-3:]
-        hidden = kp[:, :, None] + cat[None, :, None] + act[None, None] + first.bias
+        per_slot = kp + cat[slots] + first.bias  # B,M,H
         if self.config.use_visual:
-            hidden = hidden + terms[0][:, None, None]
-        matrices = self.affine[1:](hidden).reshape(b, NUM_CATEGORIES, NUM_ACTIONS, 3, 4)
+            per_slot = per_slot + terms[0][:, None]
+        hidden = per_slot[:, :, None] + act[None, None]  # B,M,A,H
+        matrices = self.affine[1:](hidden).reshape(b, slots.shape[1], NUM_ACTIONS, 3, 4)
         rot, trans = matrices[..., :3], matrices[..., 3]
-        moved = torch.einsum("bcaij,bckj->bcaki", rot, keypoints) + trans[:, :, :, None]
-        return moved * mask[:, :, None, None, None]
+        moved = torch.einsum("bmaij,bmkj->bmaki", rot, seen) + trans[:, :, :, None]
+        predicted = moved.new_zeros(b, NUM_CATEGORIES, NUM_ACTIONS, NUM_KEYPOINTS, 3)
+        predicted[rows, slots] = moved * valid[:, :, None, None, None]
+        return predicted
 
     def encode(self, keypoints: torch.Tensor, predicted: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """Centroids before/after -> attention over observed slots per action -> (B, A*summary_dim).
 
         For each action the slots' tokens [state before | state after | category]
         attend to each other (``self.attention``'s weights, multi-head) and the
-        observed slots' outputs are averaged. Two linear maps are applied where
-        they cost least, with the same result as on the full (B*A, C, T) tokens:
-        the input projection part by part (only the state after depends on the
-        action), and the output projection after the average (it is linear).
+        observed slots' outputs are averaged. Only observed slots take part, so
+        the work is done on them alone: each row's observed slots are gathered
+        first (``observed_slots``: M of them, the most any row has; a frame sees
+        a few of the 20 categories). Two linear maps are applied where they cost
+        least, with the same result as on the full (B*A, C, T) tokens: the input
+        projection part by part (only the state after depends on the action),
+        and the output projection after the average (it is linear).
         """
         b = keypoints.shape[0]
-        s = self.state_encoder(keypoints.mean(dim=2))  # B,C,S
-        s_a = self.state_encoder(predicted.mean(dim=3))  # B,C,A,S
-        cat = self.category_embed.weight  # C,E
+        slots, valid = observed_slots(mask)  # B,M each
+        m = slots.shape[1]
+        rows = torch.arange(b, device=slots.device)[:, None]
+        seen = torch.where(valid[:, :, None, None], keypoints[rows, slots], 0.0)  # B,M,K,3; padding: zeros
+        s = self.state_encoder(seen.mean(dim=2))  # B,M,S
+        s_a = self.state_encoder(predicted[rows, slots].mean(dim=3))  # B,M,A,S
+        cat = self.category_embed.weight[slots]  # B,M,E
         att = self.attention
         w_s, w_sa, w_cat = att.in_proj_weight.split([s.shape[-1], s_a.shape[-1], cat.shape[-1]], dim=1)
-        qkv = (s @ w_s.T)[:, :, None] + s_a @ w_sa.T + (cat @ w_cat.T)[None, :, None] + att.in_proj_bias
-        qkv = qkv.permute(0, 2, 1, 3).reshape(b * NUM_ACTIONS, NUM_CATEGORIES, -1)  # (B*A), C, 3T
+        qkv = (s @ w_s.T + cat @ w_cat.T)[:, :, None] + s_a @ w_sa.T + att.in_proj_bias  # B,M,A,3T
+        qkv = qkv.permute(0, 2, 1, 3).reshape(b * NUM_ACTIONS, m, -1)  # (B*A), M, 3T
         heads = att.num_heads
-        q, k, v = (x.unflatten(-1, (heads, -1)).transpose(1, 2) for x in qkv.chunk(3, dim=-1))  # (B*A),H,C,T/H
-        observed = mask[:, None].expand(-1, NUM_ACTIONS, -1).reshape(b * NUM_ACTIONS, NUM_CATEGORIES)
+        q, k, v = (x.unflatten(-1, (heads, -1)).transpose(1, 2) for x in qkv.chunk(3, dim=-1))  # (B*A),H,M,T/H
+        observed = valid[:, None].expand(-1, NUM_ACTIONS, -1).reshape(b * NUM_ACTIONS, m)
         # Attention needs at least one key: give empty scenes one dummy key, zeroed below.
         any_obs = observed.any(dim=1, keepdim=True)
         keys_ok = observed | ~any_obs
         attended = F.scaled_dot_product_attention(q, k, v, attn_mask=keys_ok[:, None, None, :])
-        attended = attended.transpose(1, 2).flatten(2)  # (B*A), C, T
+        attended = attended.transpose(1, 2).flatten(2)  # (B*A), M, T
         weights = observed.float()
         pooled = (attended * weights[..., None]).sum(1) / weights.sum(1, keepdim=True).clamp(min=1.0)
         pooled = att.out_proj(pooled)  # = the average of the projected outputs when a slot is observed
@@ -150,6 +165,14 @@ class NeuralInteractionEngine(nn.Module):
         mask = mask.to(keypoints.dtype)
         predicted = self.predict(keypoints, mask, visual)
         return predicted, self.encode(keypoints, predicted, mask.bool())
+
+
+def observed_slots(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """mask (B,C) -> (slots, valid), each (B,M): row b's observed category slots in order, padded
+    with unobserved ones (``valid`` False) to M, the most observed in any row (at least 1)."""
+    m = max(int(mask.sum(dim=1).max()), 1)
+    slots = torch.argsort((~mask).to(torch.uint8), dim=1, stable=True)[:, :m]
+    return slots, mask.gather(1, slots)
 
 
 def nie_loss(

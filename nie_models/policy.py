@@ -16,6 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from nie_models.encoders import VisualEncoder, _cnn
+from nie_models.gru import gru_sequence
 from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig
 from sim.catalog import NUM_CATEGORIES
 
@@ -138,15 +139,19 @@ class ActorCritic(nn.Module):
     def recurrent(self, x: torch.Tensor, state: torch.Tensor, starts: torch.Tensor):
         """The GRU over x (T,B,F), its memory zeroed wherever an episode starts.
 
-        One nn.GRU call per span between steps where any environment starts,
-        not one per step: a step-by-step loop makes the backward pass
-        accumulate the GRU's weight gradients once per step, which was most
-        of the PPO update's time on CPU. Same result either way (tested).
+        Training (gradients on) goes through ``nie_models.gru.gru_sequence``, whose
+        backward forms each weight gradient in one product over the whole rollout;
+        nn.GRU's accumulates them step by step, which was a third of a PPO update
+        on CPU. Without gradients (rollouts, evaluation) nn.GRU runs once per span
+        between steps where any environment starts. Both are tested against a
+        step-by-step loop.
         """
         x = x.float()  # the GRU runs in float32 also under bf16 autocast (its memory accumulates over steps)
-        cuts = [0, *(k for k in torch.nonzero(starts.any(dim=1)).flatten().tolist() if k > 0), len(x)]
-        outs = []
         with torch.autocast(x.device.type, enabled=False):
+            if torch.is_grad_enabled():
+                return gru_sequence(self.gru, x, state, starts)
+            cuts = [0, *(k for k in torch.nonzero(starts.any(dim=1)).flatten().tolist() if k > 0), len(x)]
+            outs = []
             for begin, end in zip(cuts[:-1], cuts[1:]):
                 state = state * (1.0 - starts[begin]).view(1, -1, 1)
                 out, state = self.gru(x[begin:end], state)

@@ -81,6 +81,25 @@ def test_encode_equals_multihead_attention_over_all_slot_action_tokens():
     assert got[3].abs().sum() == 0 and got[:3].abs().sum() > 0
 
 
+def test_unobserved_slots_take_no_part_and_their_inputs_change_nothing():
+    """predict() and encode() work on the observed slots only (gathered): what an unobserved
+    slot holds, even NaN, reaches neither the predictions nor the features nor the gradients."""
+    torch.manual_seed(0)
+    kp, mask = random_inputs(b=5)
+    mask[4] = False  # a frame with nothing in view
+    nie = NeuralInteractionEngine(NIEConfig())
+    torch.nn.init.normal_(nie.affine[-1].weight, std=0.1)
+    visual = torch.randn(5, 512)
+    poisoned = kp.clone()
+    poisoned[~mask] = float("nan")
+    (p1, f1), (p2, f2) = nie(kp, mask, visual), nie(poisoned, mask, visual)
+    torch.testing.assert_close(p1, p2, rtol=0, atol=0)
+    torch.testing.assert_close(f1, f2, rtol=0, atol=0)
+    assert p2[~mask].abs().sum() == 0 and f2[4].abs().sum() == 0 and f2[:4].abs().sum() > 0
+    f2.sum().backward()
+    assert all(torch.isfinite(p.grad).all() for p in nie.parameters() if p.grad is not None)
+
+
 def test_loss_ignores_unobserved_objects_and_boundary_crossing_transitions():
     kp, mask = random_inputs(b=4)
     mask[:, 0] = True

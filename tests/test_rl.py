@@ -278,6 +278,27 @@ def test_gru_spans_match_a_step_by_step_loop():
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
 
 
+def test_the_training_gru_gives_nn_grus_outputs_and_gradients():
+    """nie_models.gru's sequence GRU (used with gradients on) against nn.GRU itself: the same outputs
+    over a whole sequence, and the same gradients of the input, the state and every weight."""
+    from nie_models.gru import gru_sequence
+
+    torch.manual_seed(0)
+    gru = torch.nn.GRU(24, 16)
+    x = torch.randn(9, 3, 24, requires_grad=True)
+    h0 = torch.randn(1, 3, 16, requires_grad=True)
+    starts = torch.zeros(9, 3)  # no resets: nn.GRU alone is the reference
+    results = []
+    for run in (lambda: gru(x, h0), lambda: gru_sequence(gru, x, h0, starts)):
+        gru.zero_grad()
+        x.grad = h0.grad = None
+        out, last = run()
+        (out.square().sum() + (last * 3).sum()).backward()
+        results.append([out, last, x.grad, h0.grad, *(p.grad for p in gru.parameters())])
+    for a, b in zip(*results):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
 def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
     from rl.episodes import write
 
