@@ -174,19 +174,25 @@ def records_digest(folder: Path) -> str:
 
 def suite_summary(folder: Path) -> dict:
     """summary.json of a suite: the bootstrap statistics of its records (the slow part), and their digest."""
-    from rl.results import load_records, summarise, summarise_learned_masks
+    from rl.results import load_records, summarise, summarise_comparisons, summarise_learned_masks
 
     records = load_records(folder)
-    summary = {"methods": summarise(records), "learned_masks": summarise_learned_masks(records)}
+    summary = {
+        "methods": summarise(records),
+        "comparisons": summarise_comparisons(records),
+        "learned_masks": summarise_learned_masks(records),
+    }
     return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}
 
 
 def suite_text(suite: str, summary: dict) -> str:
     """The text of a suite's README.md (and of its part of the project README), from its summary alone."""
-    from rl.results import markdown, markdown_learned_masks
+    from rl.results import markdown, markdown_comparisons, markdown_learned_masks
 
     labels = {m: method_label(m) for m in method_order(summary["methods"])}
     text = markdown(summary["methods"], suite, labels)
+    if summary.get("comparisons"):
+        text += "\n" + markdown_comparisons(summary["comparisons"], labels)
     if summary["learned_masks"]:
         text += "\n" + markdown_learned_masks(summary["learned_masks"], labels)
     return text

@@ -7,6 +7,9 @@ stratified bootstrap resamples (runs within each scene). Per method the
 tables give the mean and the interquartile mean (IQM) with 95 % intervals,
 and the probability that it improves on the baseline (PPO) with its interval,
 beside the effort it spent (pushes, objects disturbed, their displacement).
+For the NIEs a second table gives the paper's comparisons (against PPO, CPC|A
+and RGB-D-K) as probabilities of improvement on SR and SPL, with what each
+95 % interval supports.
 """
 
 from __future__ import annotations
@@ -83,6 +86,50 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
             value = float(np.mean([e.get(key, np.nan) for e in episodes]))
             out[m][key] = None if np.isnan(value) else value
     return out
+
+
+# The paper's comparisons: each NIE variant against PPO, CPC|A and RGB-D-K, where a suite has them.
+PAPER_BASELINES = ("rgbd", "cpca", "rgbd_k")
+
+
+def summarise_comparisons(records: dict[str, list[dict]], seed: int = 0) -> list[dict]:
+    """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``: the
+    probability that a run of the NIE beats a run of the baseline, on SR and on SPL, with 95 %
+    intervals, and what that interval supports: "better" (above 0.5), "worse" (below), or neither."""
+    from rliable import metrics
+
+    nies = sorted(m for m in records if m.startswith("nie"))
+    pairs = [(m, b) for m in nies for b in PAPER_BASELINES if b in records]
+    out = [{"method": m, "versus": b} for m, b in pairs]
+    for metric in ("success", "spl"):
+        scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
+        point, ci = _interval_estimates(
+            {f"{m}|{b}": (scores[m], scores[b]) for m, b in pairs}, metrics.probability_of_improvement, seed
+        )
+        for row, (m, b) in zip(out, pairs):
+            p, low, high = float(np.ravel(point[f"{m}|{b}"])[0]), *map(float, np.ravel(ci[f"{m}|{b}"])[:2])
+            row[f"{metric}_p_improvement"] = (p, low, high)
+            row[f"{metric}_verdict"] = "better" if low > 0.5 else "worse" if high < 0.5 else "not resolved"
+    return out
+
+
+def markdown_comparisons(comparisons: list[dict], labels: dict[str, str]) -> str:
+    """The table of :func:`summarise_comparisons`."""
+    lines = [
+        "The paper's comparisons: the probability that a run of the NIE beats a run of the baseline",
+        "(0.5: no difference), with its 95 % interval, and what the interval supports at that level.",
+        "",
+        "| NIE | versus | P(SR better) | SR: 95 % supports | P(SPL better) | SPL: 95 % supports |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in comparisons:
+        sr, spl = c["success_p_improvement"], c["spl_p_improvement"]
+        lines.append(
+            f"| {labels.get(c['method'], c['method'])} | {labels.get(c['versus'], c['versus'])} "
+            f"| {sr[0]:.2f} [{sr[1]:.2f}, {sr[2]:.2f}] | {c['success_verdict']} "
+            f"| {spl[0]:.2f} [{spl[1]:.2f}, {spl[2]:.2f}] | {c['spl_verdict']} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def with_learned_masks(records: dict[str, list[dict]]) -> dict[str, list[dict]]:

@@ -139,6 +139,10 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     assert learned["success_learned"][0] == pytest.approx(6 / 12)  # scene a: 1, 1, 1; scene b: 0
     assert learned["success_drop"][0] == pytest.approx(5 / 12) and learned["success_drop"][1] > 0
     assert "learned masks" in text and "| NIE (joint) | 3 | 91.7" in text
+    (comparison,) = written["comparisons"]  # the paper's comparisons the records allow: NIE vs PPO
+    assert comparison["method"] == "nie-scratch" and comparison["versus"] == "rgbd"
+    assert comparison["success_p_improvement"][1] > 0.5 and comparison["success_verdict"] == "better"
+    assert "| NIE (joint) | PPO | " in text and "| better |" in text
     from rl.report import readme_block, update_readme
 
     readme = tmp_path / "README.md"
