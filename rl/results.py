@@ -58,6 +58,16 @@ def _interval_estimates(scores: dict, func, seed: int) -> tuple[dict, dict]:
         np.random.set_state(saved)  # noqa: NPY002
 
 
+def p_improvement(scores: np.ndarray, baseline: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """rliable's probability that a run of ``scores`` beats a run of ``baseline`` (score matrices of
+    runs x scenes), with its 95 % interval; one bootstrap per pair, so a pair gives the same numbers
+    in every table that shows it."""
+    from rliable import metrics
+
+    point, ci = _interval_estimates({"pair": (scores, baseline)}, metrics.probability_of_improvement, seed)
+    return float(np.ravel(point["pair"])[0]), *map(float, np.ravel(ci["pair"])[:2])
+
+
 def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int = 0) -> dict:
     """Per method: runs, episodes, mean and IQM of SR and SPL with 95 % intervals, FDT, effort, P(improvement)."""
     from rliable import metrics
@@ -74,9 +84,9 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
             for m, value in interval(scores, func).items():
                 out[m][f"{metric}_{name}"] = value
         if baseline in scores:
-            pairs = {m: (scores[m], scores[baseline]) for m in scores if m != baseline}
-            for m, value in (interval(pairs, metrics.probability_of_improvement) if pairs else {}).items():
-                out[m][f"{metric}_p_improvement"] = value
+            for m in scores:
+                if m != baseline:
+                    out[m][f"{metric}_p_improvement"] = p_improvement(scores[m], scores[baseline], seed)
     for m, rs in records.items():
         episodes = [e for r in rs for e in r["episodes"]]
         out[m]["fdt_mean"] = float(np.mean([e["fdt"] for e in episodes]))
@@ -96,18 +106,12 @@ def summarise_comparisons(records: dict[str, list[dict]], seed: int = 0) -> list
     """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``: the
     probability that a run of the NIE beats a run of the baseline, on SR and on SPL, with 95 %
     intervals, and what that interval supports: "better" (above 0.5), "worse" (below), or neither."""
-    from rliable import metrics
-
     nies = sorted(m for m in records if m.startswith("nie"))
-    pairs = [(m, b) for m in nies for b in PAPER_BASELINES if b in records]
-    out = [{"method": m, "versus": b} for m, b in pairs]
+    out = [{"method": m, "versus": b} for m in nies for b in PAPER_BASELINES if b in records]
     for metric in ("success", "spl"):
         scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
-        point, ci = _interval_estimates(
-            {f"{m}|{b}": (scores[m], scores[b]) for m, b in pairs}, metrics.probability_of_improvement, seed
-        )
-        for row, (m, b) in zip(out, pairs):
-            p, low, high = float(np.ravel(point[f"{m}|{b}"])[0]), *map(float, np.ravel(ci[f"{m}|{b}"])[:2])
+        for row in out:
+            p, low, high = p_improvement(scores[row["method"]], scores[row["versus"]], seed)
             row[f"{metric}_p_improvement"] = (p, low, high)
             row[f"{metric}_verdict"] = "better" if low > 0.5 else "worse" if high < 0.5 else "not resolved"
     return out

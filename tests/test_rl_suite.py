@@ -143,6 +143,8 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     assert comparison["method"] == "nie-scratch" and comparison["versus"] == "rgbd"
     assert comparison["success_p_improvement"][1] > 0.5 and comparison["success_verdict"] == "better"
     assert "| NIE (joint) | PPO | " in text and "| better |" in text
+    # the same pair, the same bootstrap: both tables give NIE-vs-PPO the same interval
+    assert comparison["success_p_improvement"] == written["methods"]["nie-scratch"]["success_p_improvement"]
     from rl.report import readme_block, update_readme
 
     readme = tmp_path / "README.md"
