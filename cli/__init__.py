@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import sys
 from collections.abc import Callable
@@ -203,6 +204,10 @@ def python_m(args: list[str], log: Path | None = None) -> None:
             out.flush()
             done = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT)
     if done.returncode != 0:
-        tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
         where = f" (see {log})" if log else ""
-        raise RuntimeError(f"`python -m {' '.join(map(str, args))}` failed{where}: {' '.join(tail)}")
+        if done.returncode < 0:  # killed: its log ends with whatever it printed last, often the command line
+            why = f"killed by {signal.Signals(-done.returncode).name}; rerun to resume it"
+        else:
+            tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
+            why = f"exit {done.returncode}: {' '.join(tail)}"
+        raise RuntimeError(f"`python -m {' '.join(map(str, args))}` failed{where}: {why}")

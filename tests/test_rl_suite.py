@@ -152,3 +152,17 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     readme.write_text(f"# x\n{marks}\nrest\n")
     assert update_readme(readme, folder, text) and update_readme(readme, folder, text)  # twice: the same file
     assert readme_block(readme.read_text(), "made_up") == text and readme.read_text().endswith("rest\n")
+
+
+def test_a_failed_or_killed_child_command_says_which_and_why(tmp_path):
+    """rl.suite's runs go through cli.python_m: a failure quotes the log's last line, a killed
+    child says it was killed (its log then ends with the command line, which says nothing)."""
+    from cli import python_m
+
+    log = tmp_path / "run.log"
+    with pytest.raises(RuntimeError, match=r"json\.tool .*failed \(see .*run\.log\): exit 2: .*missing\.json"):
+        python_m(["json.tool", str(tmp_path / "missing.json")], log)
+    suicide = "import os, signal; os.kill(os.getpid(), signal.SIGKILL)"
+    with pytest.raises(RuntimeError, match="killed by SIGKILL; rerun to resume it"):
+        python_m(["timeit", "-n", "1", "-r", "1", suicide], log)
+    assert log.read_text().count("$ -m") == 2  # both command lines logged
