@@ -59,7 +59,9 @@ def tables(records: list[dict]) -> str:
         + "; ".join(f"{SPLIT_NAMES.get(s, s)}: {first['splits'][s]['transitions']} transitions" for s in splits)
         + ". Keypoint L1 in metres (mean absolute error per coordinate); the pushed object's pose error in cm "
         "and degrees (means); open-loop L1 after k steps, every slot seen at the first step counted. The "
-        "references are scored on the same transitions; ego-motion only is given the true camera motion.",
+        "references are scored on the same transitions; ego-motion only is given the true camera motion, "
+        "so by construction it is exact on navigation (nothing but the camera moves there): a learnt "
+        "model can beat it only on pushes, which is where the NIE's gain over it is.",
         "",
         "| model | image | "
         + " | ".join(f"one-step L1, {s}" for s in splits)
