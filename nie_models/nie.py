@@ -136,7 +136,7 @@ class NeuralInteractionEngine(nn.Module):
         and the output projection after the average (it is linear).
         """
         b = keypoints.shape[0]
-        slots, valid = observed_slots(mask)  # B,M each
+        slots, valid = observed_slots(mask.bool())  # B,M each
         m = slots.shape[1]
         rows = torch.arange(b, device=slots.device)[:, None]
         seen = torch.where(valid[:, :, None, None], keypoints[rows, slots], 0.0)  # B,M,K,3; padding: zeros
