@@ -17,7 +17,9 @@ Measures, on the same ObsNav episodes and env settings:
   (a NatureCNN per image, LSTM 512; depth given as uint8 so it too gets a CNN).
 - the learner alone: one PPO update (3 epochs over a 30-step rollout of
   ``--envs`` envs) in float32 and under ``amp=bf16`` autocast, for rgbd and
-  the joint NIE, and whether this CPU has bfloat16 instructions.
+  the joint NIE, and whether this CPU has bfloat16 instructions. The rollout
+  is random but shaped like a real one: episodes start one step in ten and a
+  frame sees few objects (what the GRU and the NIE's costs depend on).
 Targets: ours >= 0.6 x env-only (NIE 0.5x, joint NIE 0.4x); ours >= 2 x sb3-contrib for every model.
 
 The split shows where a training step's time goes: waiting on the envs
@@ -122,6 +124,7 @@ def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
         v.copy_(obs[k].expand(T, *obs[k].shape))
     roll.actions.random_(0, len(Action), generator=g)
     roll.rewards.normal_(generator=g)
+    roll.starts = (torch.rand(T, n, generator=g) < 0.1).float()  # an untrained policy ends one step in ten
     roll.starts[0] = 1.0
     advantages(roll, ppo)
     optimizer = torch.optim.Adam(policy.parameters(), lr=ppo.lr, eps=1e-5, fused=True)
