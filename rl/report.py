@@ -177,9 +177,10 @@ def suite_summary(folder: Path) -> dict:
     from rl.results import load_records, summarise, summarise_comparisons, summarise_learned_masks
 
     records = load_records(folder)
+    methods = summarise(records)
     summary = {
-        "methods": summarise(records),
-        "comparisons": summarise_comparisons(records),
+        "methods": methods,
+        "comparisons": summarise_comparisons(records, summary=methods),
         "learned_masks": summarise_learned_masks(records),
     }
     return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}

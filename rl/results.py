@@ -21,6 +21,9 @@ import numpy as np
 
 EFFORT = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
 BOOTSTRAP_REPS = 5000
+# a probability of improvement's resample runs a Mann-Whitney test per scene (scipy): seconds per
+# thousand, so those intervals take fewer resamples than the means'
+P_IMPROVEMENT_REPS = 2000
 
 
 def load_records(folder: str | Path) -> dict[str, list[dict]]:
@@ -41,7 +44,7 @@ def score_matrix(records: list[dict], metric: str) -> np.ndarray:
     return np.array([[np.mean([e[metric] for e in r["episodes"] if e["scene"] == s]) for s in scenes] for r in records])
 
 
-def _interval_estimates(scores: dict, func, seed: int) -> tuple[dict, dict]:
+def _interval_estimates(scores: dict, func, seed: int, reps: int | None = None) -> tuple[dict, dict]:
     """rliable's point estimates and 95 % intervals, the same on every call.
 
     rliable's StratifiedBootstrap draws from numpy's global generator (its
@@ -53,7 +56,8 @@ def _interval_estimates(scores: dict, func, seed: int) -> tuple[dict, dict]:
     saved = np.random.get_state()  # noqa: NPY002 (the legacy global generator is what rliable draws from)
     np.random.seed(seed)  # noqa: NPY002
     try:
-        return rly.get_interval_estimates(scores, func, reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(seed))
+        reps = reps or BOOTSTRAP_REPS
+        return rly.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
     finally:
         np.random.set_state(saved)  # noqa: NPY002
 
@@ -64,12 +68,13 @@ def p_improvement(scores: np.ndarray, baseline: np.ndarray, seed: int = 0) -> tu
     in every table that shows it."""
     from rliable import metrics
 
-    point, ci = _interval_estimates({"pair": (scores, baseline)}, metrics.probability_of_improvement, seed)
+    pair, reps = {"pair": (scores, baseline)}, min(P_IMPROVEMENT_REPS, BOOTSTRAP_REPS)
+    point, ci = _interval_estimates(pair, metrics.probability_of_improvement, seed, reps)
     return float(np.ravel(point["pair"])[0]), *map(float, np.ravel(ci["pair"])[:2])
 
 
 def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int = 0) -> dict:
-    """Per method: runs, episodes, mean and IQM of SR and SPL with 95 % intervals, FDT, effort, P(improvement)."""
+    """Per method: runs, episodes, mean and IQM of SR and SPL with 95 % intervals, FDT, effort, P(SR > baseline)."""
     from rliable import metrics
 
     def interval(scores: dict, func) -> dict:
@@ -83,7 +88,7 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         for name, func in (("mean", metrics.aggregate_mean), ("iqm", metrics.aggregate_iqm)):
             for m, value in interval(scores, func).items():
                 out[m][f"{metric}_{name}"] = value
-        if baseline in scores:
+        if baseline in scores and metric == "success":  # the table's column; SPL's is in the comparisons
             for m in scores:
                 if m != baseline:
                     out[m][f"{metric}_p_improvement"] = p_improvement(scores[m], scores[baseline], seed)
@@ -102,16 +107,25 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
 PAPER_BASELINES = ("rgbd", "cpca", "rgbd_k")
 
 
-def summarise_comparisons(records: dict[str, list[dict]], seed: int = 0) -> list[dict]:
+def summarise_comparisons(
+    records: dict[str, list[dict]], seed: int = 0, summary: dict | None = None, baseline: str = "rgbd"
+) -> list[dict]:
     """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``: the
     probability that a run of the NIE beats a run of the baseline, on SR and on SPL, with 95 %
-    intervals, and what that interval supports: "better" (above 0.5), "worse" (below), or neither."""
+    intervals, and what that interval supports: "better" (above 0.5), "worse" (below), or neither.
+
+    ``summary`` (:func:`summarise`'s, same records and seed) lends its P(SR > ``baseline``) values:
+    the same numbers (one bootstrap per pair), not computed twice (each takes seconds)."""
     nies = sorted(m for m in records if m.startswith("nie"))
     out = [{"method": m, "versus": b} for m in nies for b in PAPER_BASELINES if b in records]
     for metric in ("success", "spl"):
         scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
         for row in out:
-            p, low, high = p_improvement(scores[row["method"]], scores[row["versus"]], seed)
+            known = (summary or {}).get(row["method"], {}).get(f"{metric}_p_improvement")
+            if known is not None and row["versus"] == baseline:
+                p, low, high = known
+            else:
+                p, low, high = p_improvement(scores[row["method"]], scores[row["versus"]], seed)
             row[f"{metric}_p_improvement"] = (p, low, high)
             row[f"{metric}_verdict"] = "better" if low > 0.5 else "worse" if high < 0.5 else "not resolved"
     return out
@@ -203,7 +217,8 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
     lines = [
         f"Suite `{suite}`, test split. SR and SPL in %, mean and IQM over runs with 95 % stratified bootstrap",
         f"intervals (rliable, {BOOTSTRAP_REPS} resamples, runs x test scenes); P(>{labels.get(baseline, baseline)}):",
-        "probability that a run of the method beats a run of the baseline on SR, with its interval.",
+        f"probability that a run of the method beats a run of the baseline on SR, with its interval "
+        f"({min(P_IMPROVEMENT_REPS, BOOTSTRAP_REPS)} resamples).",
         "Effort: per episode, pushes that went through, objects moved > 1 cm, their total displacement (m);",
         "iGibson's effort efficiency and Interactive Navigation Score (INS) where the records have them (rl.metrics).",
         "Masks at test time: the simulator's (ground truth) for every method here; RGB-D-S, RGB-D-K and the",
