@@ -59,10 +59,9 @@ class _GRUSequence(torch.autograd.Function):
         steps, batch, _ = x.shape
         grad_input_gates = torch.empty(steps, batch, 3 * w_hh.shape[1], dtype=x.dtype, device=x.device)
         grad_hidden_gates = torch.empty_like(grad_input_gates)
-        grad_h = grad_last if grad_last is not None else torch.zeros_like(previous[0])
+        grad_h = grad_last  # autograd passes zeros for an output that was not used
         for t in reversed(range(steps)):
-            if grad_out is not None:
-                grad_h = grad_h + grad_out[t]
+            grad_h = grad_h + grad_out[t]
             grad_n = grad_h * (1 - z[t])
             grad_z = grad_h * (previous[t] - n[t])
             grad_n_pre = grad_n * (1 - n[t] * n[t])
