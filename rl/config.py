@@ -155,6 +155,9 @@ class SuiteSpec:
     segmenter: str = "checkpoints/seg/segmenter.pt"  # the segmenter those evaluations use
     # files the runs need, and the commands (argument lists after `python -m`) that make a missing one
     prepare: dict[str, list[list[str]]] = field(default_factory=dict)
+    # also test the uniform random policy (no training) on the same episodes with each seed, recorded
+    # as method "random": the floor a learned policy must clear (its rows: "vs Random policy")
+    random_baseline: bool = False
 
 
 @dataclass

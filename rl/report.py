@@ -36,6 +36,8 @@ def method_label(method: str) -> str:
     than the affine one (``nie.predictor``, the dynamics benchmark's) is named
     after it: ``nie-pretrained-relational``. Unknown methods keep their key.
     """
+    if method == "random":  # a suite's random_baseline
+        return "Random policy"
     model, _, nie = method.partition("-")
     nie, _, engine = nie.partition("-")
     if model not in zoo.model_names():
@@ -49,7 +51,7 @@ def method_label(method: str) -> str:
 
 def method_order(methods) -> list[str]:
     """The paper's row order (the zoo's), each model's +nie=... runs after it; unknown methods last."""
-    rows = {name: k for k, name in enumerate(zoo.model_names())}
+    rows = {name: k for k, name in enumerate(zoo.model_names())} | {"random": -1}  # the floor first
     return sorted(methods, key=lambda m: (rows.get(m.partition("-")[0], len(rows)), m))
 
 
@@ -213,7 +215,7 @@ def suite_report(folder: Path) -> str:
     (folder / "README.md").write_text(text)
     (folder / "summary.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
     records = load_records(folder)
-    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records)}
+    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != "random"}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
     return text
 

@@ -110,14 +110,17 @@ PAPER_BASELINES = ("rgbd", "cpca", "rgbd_k")
 def summarise_comparisons(
     records: dict[str, list[dict]], seed: int = 0, summary: dict | None = None, baseline: str = "rgbd"
 ) -> list[dict]:
-    """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``: the
-    probability that a run of the NIE beats a run of the baseline, on SR and on SPL, with 95 %
-    intervals, and what that interval supports: "better" (above 0.5), "worse" (below), or neither.
+    """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``, and
+    for every method against the random policy where a suite has one (``random``): the probability
+    that a run of the method beats a run of the other, on SR and on SPL, with 95 % intervals, and
+    what that interval supports: "better" (above 0.5), "worse" (below), or neither.
 
     ``summary`` (:func:`summarise`'s, same records and seed) lends its P(SR > ``baseline``) values:
     the same numbers (one bootstrap per pair), not computed twice (each takes seconds)."""
     nies = sorted(m for m in records if m.startswith("nie"))
     out = [{"method": m, "versus": b} for m in nies for b in PAPER_BASELINES if b in records]
+    if "random" in records:  # learnt at all?
+        out += [{"method": m, "versus": "random"} for m in sorted(records) if m != "random"]
     for metric in ("success", "spl"):
         scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
         for row in out:
@@ -134,10 +137,11 @@ def summarise_comparisons(
 def markdown_comparisons(comparisons: list[dict], labels: dict[str, str]) -> str:
     """The table of :func:`summarise_comparisons`."""
     lines = [
-        "The paper's comparisons: the probability that a run of the NIE beats a run of the baseline",
-        "(0.5: no difference), with its 95 % interval, and what the interval supports at that level.",
+        "The paper's comparisons (each NIE against PPO, CPC|A and RGB-D-K, where the suite has them) and,",
+        "where it has one, every method against the random policy: the probability that a run of the method",
+        "beats a run of the other (0.5: no difference), with its 95 % interval, and what that interval supports.",
         "",
-        "| NIE | versus | P(SR better) | SR: 95 % supports | P(SPL better) | SPL: 95 % supports |",
+        "| method | versus | P(SR better) | SR: 95 % supports | P(SPL better) | SPL: 95 % supports |",
         "|---|---|---|---|---|---|",
     ]
     for c in comparisons:

@@ -30,6 +30,7 @@ from data.atomic import write_json_atomic
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
 MAX_CURVE_ROWS = 200  # the record keeps at most this many rows of metrics.csv, evenly spaced
+RANDOM = "random"  # the method name of the untrained uniform policy (a suite's random_baseline)
 
 
 def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
@@ -39,8 +40,11 @@ def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
         raise ValueError(
             f"suite {suite['name']}: method_seeds names {unknown}, not methods; valid: {list(suite['methods'])}"
         )
+    if RANDOM in suite["methods"]:
+        raise ValueError(f"suite {suite['name']}: {RANDOM!r} is no method to train; say random_baseline: true")
     seeds = {m: suite.get("method_seeds", {}).get(m, suite["seeds"]) for m in suite["methods"]}
     runs = [(m, int(s)) for m in suite["methods"] for s in seeds[m]]
+    runs += [(RANDOM, int(s)) for s in suite["seeds"]] if suite.get("random_baseline") else []
     if only is None:
         return runs
     method, _, seed = str(only).partition("/")
@@ -75,16 +79,23 @@ def prepare(suite: dict, dry_run: bool) -> None:
 def run_one(cfg: dict, method: str, seed: int) -> Path:
     """Train, evaluate and record one run (resuming a killed one); returns its record."""
     suite, folder, record = cfg["suite"], run_folder(cfg, method, seed), record_path(cfg, method, seed)
-    train = ["rl.train", f"task={suite['task']}", *suite["train"], *suite["methods"][method]]
-    train += [f"seed={seed}", f"out={folder}"]
-    evaluations = [["rl.eval", f"run={folder}", *suite["eval"], f"seed={seed}"]]
+    if method == RANDOM:  # nothing to train: the same test episodes, the policy's draws seeded by `seed`
+        train = None
+        evaluations = [
+            ["rl.eval", "run=random", f"task={suite['task']}", *suite["eval"], f"seed={seed}", f"out={folder}"]
+        ]
+    else:
+        train = ["rl.train", f"task={suite['task']}", *suite["train"], *suite["methods"][method]]
+        train += [f"seed={seed}", f"out={folder}"]
+        evaluations = [["rl.eval", f"run={folder}", *suite["eval"], f"seed={seed}"]]
     if method in suite["learned_seg"]:  # the same episodes and seed, the segmenter's masks for the simulator's
         evaluations.append([*evaluations[0], "segmentation=learned", f"segmenter={suite['segmenter']}"])
     if cfg["dry_run"]:
-        print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations]))
+        print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args))
         return record
     started = time.time()
-    python_m(train, folder / "suite.log")
+    if train:
+        python_m(train, folder / "suite.log")
     for evaluate in evaluations:
         python_m(evaluate, folder / "suite.log")
     write_json_atomic(record, make_record(cfg, method, seed, folder, time.time() - started))
@@ -96,7 +107,10 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
     import torch
 
     evaluation = json.loads((folder / "eval_test.json").read_text())
-    policy = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
+    if method == RANDOM:
+        policy = {"config": {"policy": RANDOM, "task": {"name": cfg["suite"]["task"]}, "seed": seed}}
+    else:
+        policy = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
     learned = {}
     if method in cfg["suite"]["learned_seg"]:
         with_learned = json.loads((folder / "eval_test_learned_seg.json").read_text())
@@ -112,7 +126,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "code_version": code_version(),
         "seconds": round(seconds, 1),
         "config": policy["config"],
-        "curve": read_curve(folder / "metrics.csv"),
+        "curve": [] if method == RANDOM else read_curve(folder / "metrics.csv"),
         "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},
         "episodes": evaluation["episodes"],
         **learned,
@@ -149,7 +163,8 @@ def run_suite(cfg: dict) -> list[Path]:
         futures = {pool.submit(run_one, cfg, m, s): (m, s) for m, s in todo}
         for future in futures:
             method, seed = futures[future]
-            print(f"{suite['name']}: {method} seed {seed}: recorded {future.result()}", flush=True)
+            done = "would record" if cfg["dry_run"] else "recorded"
+            print(f"{suite['name']}: {method} seed {seed}: {done} {future.result()}", flush=True)
     return [record_path(cfg, m, s) for m, s in runs]
 
 

@@ -56,6 +56,20 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
     assert record.stat().st_mtime_ns == stamp and "1 recorded, 0 to run" in capsys.readouterr().out
 
 
+def test_the_random_baseline_is_tested_untrained_on_the_same_episodes(tmp_path, episodes_file):
+    cfg = suite_config(tmp_path, episodes_file, only="random")
+    cfg["suite"]["random_baseline"] = True
+    assert plan(cfg["suite"], None)[-2:] == [("random", 0), ("random", 1)]
+    [zero, one] = run_suite(cfg)
+    first, second = json.loads(zero.read_text()), json.loads(one.read_text())
+    assert first["config"]["policy"] == "random" and first["curve"] == []
+    assert not (tmp_path / "runs" / "tiny" / "random" / "seed0" / "metrics.csv").exists()  # nothing trained
+    ids = [e["episode_id"] for e in first["episodes"]]
+    assert ids == [e["episode_id"] for e in second["episodes"]] and len(ids) == 2
+    with pytest.raises(ValueError, match="say random_baseline: true"):
+        plan(cfg["suite"] | {"methods": {"random": []}}, None)
+
+
 def test_a_failed_run_says_which_command_and_where_its_log_is(tmp_path, episodes_file):
     cfg = suite_config(tmp_path, episodes_file, only="rgbd/0")
     cfg["suite"]["methods"]["rgbd"] = ["model=nosuchmodel"]
@@ -152,6 +166,32 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     readme.write_text(f"# x\n{marks}\nrest\n")
     assert update_readme(readme, folder, text) and update_readme(readme, folder, text)  # twice: the same file
     assert readme_block(readme.read_text(), "made_up") == text and readme.read_text().endswith("rest\n")
+
+
+def test_a_random_baseline_gets_a_row_and_every_method_is_compared_with_it(tmp_path, monkeypatch):
+    import rl.results
+    from rl.report import suite_report
+
+    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    folder = tmp_path / "res" / "made_up"
+    runs = {"random": [0, 0, 0], "rgbd": [0, 0, 0], "nie-scratch": [1, 1, 1]}  # SR of every episode of a run
+    for method, seeds in runs.items():
+        (folder / method).mkdir(parents=True)
+        for seed, v in enumerate(seeds):
+            record = fake_record(method, seed, {"a": [v, v], "b": [v, v]}) | (
+                {"curve": []} if method == "random" else {}
+            )
+            (folder / method / f"seed{seed}.json").write_text(json.dumps(record))
+    text = suite_report(folder)
+    written = json.loads((folder / "summary.json").read_text())
+    pairs = {(c["method"], c["versus"]): c["success_verdict"] for c in written["comparisons"]}
+    assert pairs == {
+        ("nie-scratch", "rgbd"): "better",
+        ("nie-scratch", "random"): "better",
+        ("rgbd", "random"): "not resolved",
+    }
+    assert text.index("| Random policy |") < text.index("| PPO |") and "| PPO | Random policy |" in text
+    assert (folder / "curves.png").exists()  # drawn from the trained methods' curves alone
 
 
 def test_a_failed_or_killed_child_command_says_which_and_why(tmp_path):
