@@ -29,7 +29,15 @@ from tqdm import tqdm
 import rl.config  # noqa: F401  (registers the schema conf/episodes.yaml composes)
 from cli import hydra_command
 from data.atomic import write_json_atomic, write_text_atomic
-from rl.tasks import EPISODES_VERSION, TASKS, EpisodeSpec, GenerationConfig, episode_id, generate_episode
+from rl.tasks import (
+    EPISODES_VERSION,
+    IN_WAY_CLEARANCE_M,
+    TASKS,
+    EpisodeSpec,
+    GenerationConfig,
+    episode_id,
+    generate_episode,
+)
 from sim.config import WorldConfig
 from sim.scenes import resolve_scenes
 from sim.seeding import stable_rng
@@ -77,6 +85,7 @@ def generate(
                     if skipped > 20 * count + 100:
                         raise RuntimeError(
                             f"{task}/{split}: {skipped} seeds gave no episode; relax the generation settings"
+                            + _why_none(task, gen)
                         )
                     continue
                 if workers > 1:  # generated with running number 0; give it its own
@@ -174,6 +183,17 @@ def write(out: Path, split: str, episodes: list[EpisodeSpec], meta: dict) -> Pat
     write_text_atomic(path, "".join(json.dumps(e.to_json()) + "\n" for e in episodes))
     write_json_atomic(out / f"{split}.json", {"version": EPISODES_VERSION, "count": len(episodes), **meta})
     return path
+
+
+def _why_none(task: str, gen: GenerationConfig) -> str:
+    """The likely reason no seed gives an episode, where the settings make one plain."""
+    if task == "objplace" and gen.distractors_in_way > 0 and gen.max_distance_m < 2 * IN_WAY_CLEARANCE_M:
+        return (
+            f" (a distractor in the way stands >= {IN_WAY_CLEARANCE_M} m from the object and the target, so a "
+            f"target at most {gen.max_distance_m} m away has room for one only off the straight line: set "
+            f"generation.distractors_in_way=0 or generation.max_distance_m >= {2 * IN_WAY_CLEARANCE_M})"
+        )
+    return ""
 
 
 def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec]:

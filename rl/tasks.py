@@ -309,14 +309,18 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     )
 
 
+IN_WAY_CLEARANCE_M = 0.6  # a distractor "in the way" stands at least this far from the object and the target
+
+
 def _spawn_distractors(world: World, rng, category: str, obj_xy, target, variants, cfg: GenerationConfig) -> bool:
     """ObjPlace's other objects: ``distractors_in_way`` on the object's path to the target (at
-    least 0.6 m from both ends), the rest anywhere; none on the target cell. False if they don't fit."""
+    least IN_WAY_CLEARANCE_M from both ends), the rest anywhere; none on the target cell. False if they
+    don't fit."""
     grid = world.grid
     others = [c for c in CATEGORIES if c != category]
     target_cell = grid.cell_of(*target)
     path = [_cell_centre(world, c) for c in grid.path(obj_xy, target)]
-    in_way = [p for p in path if math.dist(p, obj_xy) >= 0.6 and math.dist(p, target) >= 0.6]
+    in_way = [p for p in path if min(math.dist(p, obj_xy), math.dist(p, target)) >= IN_WAY_CLEARANCE_M]
     placed = 0
     for k in rng.permutation(len(in_way)):
         if placed == min(cfg.distractors_in_way, cfg.distractors):

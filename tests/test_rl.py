@@ -2,6 +2,7 @@ import csv
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -92,6 +93,21 @@ def test_objplace_targets_respect_the_maximum_distance(sim):
     for spec in eps:
         _, _, x, y, _ = spec.objects[spec.target_object]
         assert 2.0 <= np.hypot(x - spec.target[0], y - spec.target[1]) <= 2.5
+
+
+def test_close_objplace_targets_need_no_distractor_in_the_way_and_say_so():
+    """Targets <= 1 m away leave little room for a distractor 0.6 m from both ends (only a detour
+    does): a generation that finds too few episodes says which setting to change; without one in
+    the way, the same targets give episodes with all distractors."""
+    from rl.episodes import _why_none, generate
+
+    close = GenerationConfig(min_distance_m=0.5, max_distance_m=1.0)
+    assert "set generation.distractors_in_way=0 or generation.max_distance_m >= 1.2" in _why_none("objplace", close)
+    assert _why_none("objplace", GenerationConfig()) == "" == _why_none("obsnav", close)
+    eps, _ = generate("objplace", "test", "bedroom_26", 2, 0, replace(close, distractors_in_way=0), 16, False)
+    for spec in eps:
+        _, _, x, y, _ = spec.objects[spec.target_object]
+        assert 0.5 <= np.hypot(x - spec.target[0], y - spec.target[1]) <= 1.0 and len(spec.objects) == 4
 
 
 def test_env_checker_passes(obsnav_episodes, objplace_episodes):
