@@ -9,7 +9,12 @@ collection episode run in a fresh world and in a world that ran two other
 episodes of that scene first, keeping its static bodies (only the movable
 objects removed). Bullet's results depend on that history (the order of its
 contact pairs follows the bodies created and removed before), so reusing a
-scene would make an episode depend on what ran before it in the process.
+scene would make an episode depend on what ran before it in the process. The
+experiment runs twice: with pybullet's default contact-pair order, and with
+``deterministicOverlappingPairs=1`` in both worlds (pairs sorted each step).
+Sorting is not enough: the broadphase keeps more history than the pair order
+(which static bodies sit in its fixed tree, stale pairs it has not cleaned up
+yet, the contact manifolds those keep alive).
 """
 
 from __future__ import annotations
@@ -64,13 +69,22 @@ def reset_parts(world: World, scenes: list[str]) -> dict[str, float]:
     return times
 
 
-def reuse_changes_physics(config: WorldConfig, scenes: list[str]) -> list[bool]:
-    """Per scene: does episode 3 differ when the world ran episodes 1 and 2 of the scene first, scene kept?"""
+def reuse_changes_physics(config: WorldConfig, scenes: list[str], sorted_pairs: bool = False) -> list[bool]:
+    """Per scene: does episode 3 differ when the world ran episodes 1 and 2 of the scene first, scene kept?
 
-    def records(world, scene, episode):
-        return list(run_episode(world, scene, episode, episode_seed(0, scene, episode), EpisodeConfig(), 50))
+    ``sorted_pairs``: both worlds sort Bullet's contact pairs (``deterministicOverlappingPairs=1``)."""
 
-    def keep_scene(world, scene):  # what reusing a loaded scene would do: remove the objects only
+    def loading(world):  # World.load_scene, then (resetSimulation forgets it) the pair order asked for
+        load = world.load_scene
+
+        def load_scene(spec):
+            load(spec)
+            if sorted_pairs:
+                pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=world.client)
+
+        return load_scene
+
+    def keep_scene(world):  # what reusing a loaded scene would do: remove the objects only
         for obj in reversed(world.objects):
             pb.removeBody(obj.body, physicsClientId=world.client)
         world.objects = []
@@ -79,17 +93,20 @@ def reuse_changes_physics(config: WorldConfig, scenes: list[str]) -> list[bool]:
         pb.resetBasePositionAndOrientation(world._agent_body, PARKED, (0, 0, 0, 1), physicsClientId=world.client)
         world._objects_changed()
 
+    def records(world, scene, episode):
+        return list(run_episode(world, scene, episode, episode_seed(0, scene, episode), EpisodeConfig(), 50))
+
     differs = []
     for scene in scenes:
         with World(config) as world:
+            world.load_scene = loading(world)
             fresh = records(world, scene, 3)
         with World(config) as world:
+            world.load_scene = loading(world)
             records(world, scene, 1)
-            real_load = world.load_scene
-            world.load_scene = lambda spec, w=world: keep_scene(w, spec)
+            world.load_scene = lambda spec, w=world: keep_scene(w)
             records(world, scene, 2)
             reused = records(world, scene, 3)
-            world.load_scene = real_load
         differs.append(any(a["pose_after"].tobytes() != b["pose_after"].tobytes() for a, b in zip(fresh, reused)))
     return differs
 
@@ -108,8 +125,10 @@ def main() -> None:
     print(f"reset at {args.resolution} px over {len(scenes)} scenes: {total:.1f} ms")
     for key, ms in parts.items():
         print(f"  {key:<14} {ms:6.1f} ms")
-    differs = reuse_changes_physics(config, scenes[:5])
-    print(f"scene kept instead of reloaded: episode physics differs in {sum(differs)} of {len(differs)} scenes")
+    for sorted_pairs in (False, True):
+        differs = reuse_changes_physics(config, scenes[:5], sorted_pairs)
+        how = "deterministicOverlappingPairs=1" if sorted_pairs else "pybullet's default pair order"
+        print(f"scene kept instead of reloaded ({how}): physics differs in {sum(differs)} of {len(differs)} scenes")
 
 
 if __name__ == "__main__":
