@@ -158,6 +158,9 @@ class SuiteSpec:
     # also test the uniform random policy (no training) on the same episodes with each seed, recorded
     # as method "random": the floor a learned policy must clear (its rows: "vs Random policy")
     random_baseline: bool = False
+    # the suite whose records these runs join (results/<records_in>/), when they share its episodes and
+    # budget: one table then compares them all (ablations_small's runs join obsnav_small's PPO and NIEs)
+    records_in: str | None = None
 
 
 @dataclass

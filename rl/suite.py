@@ -6,7 +6,10 @@ suite trains (``python -m rl.train``), evaluates on the test episodes
 (``python -m rl.eval``) and writes one small record,
 ``results/<suite>/<method>/seed<k>.json``: the resolved config, the code
 version, the training curve and every test episode's outcome. Records are
-what the tables come from (``python -m rl.report results/<suite>``).
+what the tables come from (``python -m rl.report results/<suite>``). A suite
+that shares another's episodes and budget can record into that one's folder
+(``records_in:``), so that one table holds both (ablations_small joins
+obsnav_small); the record still names the suite that ran it.
 
 It resumes: a run with a record is skipped, and a killed run resumes from
 its checkpoint (rl.train's own resume). Missing inputs (episode files, a
@@ -56,7 +59,8 @@ def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
 
 
 def record_path(cfg: dict, method: str, seed: int) -> Path:
-    return Path(cfg["results"]) / cfg["suite"]["name"] / method / f"seed{seed}.json"
+    table = cfg["suite"].get("records_in") or cfg["suite"]["name"]
+    return Path(cfg["results"]) / table / method / f"seed{seed}.json"
 
 
 def run_folder(cfg: dict, method: str, seed: int) -> Path:
@@ -171,7 +175,8 @@ def run_suite(cfg: dict) -> list[Path]:
 def _suite_job(cfg: dict) -> None:
     records = run_suite(cfg)
     if not cfg["dry_run"]:
-        print(f"tables: python -m rl.report {Path(cfg['results']) / cfg['suite']['name']} ({len(records)} records)")
+        folder = Path(cfg["results"]) / (cfg["suite"].get("records_in") or cfg["suite"]["name"])
+        print(f"tables: python -m rl.report {folder} ({len(records)} records of this suite there)")
 
 
 main = hydra_command("rl_suite", _suite_job, errors=(ValueError, OSError, RuntimeError))

@@ -40,6 +40,10 @@ def test_plan_covers_the_grid_and_only_picks_a_part(tmp_path, episodes_file):
     assert plan(suite, None) == [("rgbd", 0), ("rgbd", 1), ("cpca", 0)]
     with pytest.raises(ValueError, match="method_seeds names \\['nie'\\], not methods"):
         plan(suite | {"method_seeds": {"nie": [0]}}, None)
+    cfg = suite_config(tmp_path, episodes_file)
+    assert record_path(cfg, "cpca", 1) == tmp_path / "res" / "tiny" / "cpca" / "seed1.json"
+    cfg["suite"]["records_in"] = "other"  # a suite that joins another's table
+    assert record_path(cfg, "cpca", 1) == tmp_path / "res" / "other" / "cpca" / "seed1.json"
 
 
 def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, capsys):

@@ -1,7 +1,9 @@
 # The paper's other baseline and its ablations on the obsnav_small setting (same episodes and budget);
-# PPO, RGB-D-S, RGB-D-K and the NIEs are in obsnav_small.
+# PPO, RGB-D-S, RGB-D-K and the NIEs are in obsnav_small, and these runs are recorded beside them
+# (results/obsnav_small/) so that one table compares them all.
 name: ablations_small
 task: obsnav
+records_in: obsnav_small
 seeds: [0, 1, 2]
 methods:
   cpca: [model=cpca]                         # CPC|A
