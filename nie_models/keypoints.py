@@ -24,6 +24,8 @@ Three predictors of the keypoints after an action share this module's frames
 
 from __future__ import annotations
 
+import functools
+
 import torch
 
 from sim.catalog import NUM_CATEGORIES
@@ -42,21 +44,35 @@ def corner_pixels(
     """
     b, h, w = category_map.shape
     hw = h * w
-    device = category_map.device
-    flat = torch.arange(hw, device=device)
-    u, v = flat % w, flat // w
-    scores = torch.stack([u, v, -u, -v, u + v, -(u + v), u - v, -(u - v)], dim=-1)  # (HW, 8); min = max of -score
-    # One int64 key orders by score, then by flat index, so a single amax picks the
-    # extreme pixel and breaks ties; the offset keeps keys non-negative so -1 means "empty".
-    keys = (scores + h + w) * hw + flat[:, None]
-    index = category_map.reshape(b, hw, 1).expand(b, hw, NUM_KEYPOINTS)
-    best = torch.full((b, num_categories + 1, NUM_KEYPOINTS), -1, dtype=torch.int64, device=device)
-    best = best.scatter_reduce(1, index, keys.expand(b, hw, NUM_KEYPOINTS), reduce="amax", include_self=True)
-    best = best[:, 1:]  # drop the background bucket
+    flat = category_map.reshape(-1)
+    # Only foreground pixels take part (objects cover a few percent of a frame): each goes to
+    # bucket (image, category), where one amax over its keys picks the extreme pixel.
+    where = flat.nonzero()[:, 0]
+    category = flat[where]
+    if category.numel() and (int(category.max()) > num_categories or int(category.min()) < 0):
+        raise ValueError(f"category_map holds {int(category.min())}..{int(category.max())}; valid: 0..{num_categories}")
+    bucket = (where // hw) * num_categories + category - 1
+    keys = _corner_keys(h, w, category_map.device)[where % hw]  # (K, 8)
+    best = torch.full((b * num_categories, NUM_KEYPOINTS), -1, dtype=torch.int64, device=category_map.device)
+    best = best.scatter_reduce(0, bucket[:, None].expand_as(keys), keys, reduce="amax", include_self=True)
+    best = best.reshape(b, num_categories, NUM_KEYPOINTS)
     present = best[..., 0] >= 0
     pixel = best.clamp_min(0) % hw
     pixels = torch.stack([pixel % w, pixel // w], dim=-1)
     return pixels * present[..., None, None], present
+
+
+@functools.lru_cache(maxsize=8)
+def _corner_keys(h: int, w: int, device: torch.device) -> torch.Tensor:
+    """(H*W, 8) int64: each pixel's key for each corner; the largest key is the corner.
+
+    One key orders by the corner's score, then by flat index (the tie-break), so a
+    single amax picks the extreme pixel; the offset keeps keys non-negative, so -1
+    means "no pixel". A minimum is the maximum of the negated score."""
+    flat = torch.arange(h * w, device=device)
+    u, v = flat % w, flat // w
+    scores = torch.stack([u, v, -u, -v, u + v, -(u + v), u - v, -(u - v)], dim=-1)
+    return (scores + h + w) * (h * w) + flat[:, None]
 
 
 def _slot_map(segmentation: torch.Tensor, object_id: torch.Tensor, include: torch.Tensor) -> torch.Tensor:
@@ -205,8 +221,12 @@ def target_keypoints(batch: dict, kp: dict) -> torch.Tensor:
     b, m = motion.shape[:2]
     still = torch.eye(4, dtype=motion.dtype, device=motion.device).expand(b, 1, 4, 4)
     motion = torch.cat([motion, still], dim=1)  # slot m: the world itself
-    owner = torch.where(kp["owner"] >= 0, kp["owner"], m)
-    owner_motion = motion[torch.arange(b, device=motion.device)[:, None, None], owner]  # (B, C, 8, 4, 4)
-    world = _apply(batch["camera_before"].double()[:, None, None], kp["points"].double())
-    moved = _apply(rigid_inverse(batch["camera_after"].double())[:, None, None], _apply(owner_motion, world))
-    return (moved * kp["mask"][..., None, None]).float()
+    # observed slots only (a frame sees few of the 20); the others stay zero
+    image, slot = kp["mask"].nonzero(as_tuple=True)
+    owner = kp["owner"][image, slot]  # (K, 8)
+    owner_motion = motion[image[:, None], torch.where(owner >= 0, owner, m)]  # (K, 8, 4, 4)
+    world = _apply(batch["camera_before"].double()[image, None], kp["points"][image, slot].double())
+    moved = _apply(rigid_inverse(batch["camera_after"].double())[image, None], _apply(owner_motion, world))
+    out = torch.zeros_like(kp["points"], dtype=torch.float32)
+    out[image, slot] = moved.float()
+    return out

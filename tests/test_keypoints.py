@@ -72,6 +72,27 @@ def test_two_categories_and_an_empty_one_in_a_batch():
     assert (pixels[1, 1] == torch.tensor([13, 0])).all()
 
 
+def test_corner_pixels_match_a_per_pixel_search_on_random_maps():
+    """The batched search (foreground pixels only, cached keys) against the docstring's rule, pixel by pixel."""
+    g = torch.Generator().manual_seed(0)
+    for _ in range(50):
+        b, h, w, c = 2, int(torch.randint(1, 9, (1,), generator=g)), int(torch.randint(1, 9, (1,), generator=g)), 4
+        cmap = torch.randint(0, c + 1, (b, h, w), generator=g) * (torch.rand(b, h, w, generator=g) < 0.3)
+        pixels, present = corner_pixels(cmap, c)
+        for i, k in np.ndindex(b, c):
+            vs, us = np.nonzero(cmap[i].numpy() == k + 1)
+            assert present[i, k] == bool(len(us))
+            if not len(us):
+                assert (pixels[i, k] == 0).all()
+                continue
+            scores = [us, vs, -us, -vs, us + vs, -(us + vs), us - vs, -(us - vs)]
+            flat = vs * w + us
+            best = [max(zip(score, flat))[1] for score in scores]  # ties: the largest flat index
+            assert pixels[i, k].tolist() == [[f % w, f // w] for f in best]
+    with pytest.raises(ValueError, match="valid: 0..3"):
+        corner_pixels(torch.full((1, 2, 2), 4), 3)
+
+
 def test_category_map_keeps_only_included_objects():
     seg = torch.tensor([[[0, 1, 2], [3, 3, 1]]])
     object_id = torch.tensor([[1, 2, 3, 0]])
