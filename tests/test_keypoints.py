@@ -197,6 +197,32 @@ def test_rotated_object_keypoints_rotate_about_its_origin():
     np.testing.assert_allclose(target_keypoints(batch, kp)[0, 3].numpy(), want, atol=1e-6)
 
 
+def test_targets_of_random_batches_match_a_point_by_point_reference():
+    """Each observed keypoint moves with its owner (none: stays in the world); unobserved slots stay zero."""
+    g = torch.Generator().manual_seed(1)
+
+    def poses(*shape):
+        q = torch.randn(*shape, 4, generator=g, dtype=torch.float64)
+        xyz = torch.randn(*shape, 3, generator=g, dtype=torch.float64)
+        return torch.cat([xyz, q / q.norm(dim=-1, keepdim=True)], -1)
+
+    b, m, c = 3, 5, 6
+    batch = {"camera_before": pose_matrix(poses(b)), "camera_after": pose_matrix(poses(b))}
+    batch |= {"pose_before": poses(b, m).float(), "pose_after": poses(b, m).float()}
+    mask = torch.rand(b, c, generator=g) < 0.4
+    owner = torch.randint(-1, m, (b, c, 8), generator=g) * mask[..., None]
+    kp = {"points": torch.randn(b, c, 8, 3, generator=g) * mask[..., None, None], "mask": mask, "owner": owner}
+    target = target_keypoints(batch, kp)
+    assert (target[~mask] == 0).all() and mask.any()
+    before, after = pose_matrix(batch["pose_before"]).numpy(), pose_matrix(batch["pose_after"]).numpy()
+    for i, k, j in zip(*np.nonzero(mask.numpy()[..., None] & np.ones(8, bool))):
+        world = batch["camera_before"][i].numpy() @ np.append(kp["points"][i, k, j].double().numpy(), 1.0)
+        o = int(owner[i, k, j])
+        moved = world if o < 0 else after[i, o] @ np.linalg.inv(before[i, o]) @ world
+        want = (np.linalg.inv(batch["camera_after"][i].numpy()) @ moved)[:3]
+        np.testing.assert_allclose(target[i, k, j].numpy(), want, atol=1e-5)
+
+
 def test_union_mask_of_two_instances_names_each_corner_owner():
     batch = hand_batch(CAMERA, CAMERA, POSES, POSES)
     batch["segmentation"][0, 2:4, 16:19] = 2  # a second instance, right of object 1 and higher up
