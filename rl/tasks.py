@@ -73,6 +73,9 @@ class GenerationConfig:
     # of them go on its shortest path to the target; the paper's scenes hold their own objects too
     distractors: int = 3
     distractors_in_way: int = 1
+    # ObjPlace: at most this far (straight line) from the agent's start to the object; null (the paper's):
+    # anywhere in the room
+    agent_max_distance_m: float | None = None
 
 
 def episode_id(task: str, scene: str, index: int) -> str:
@@ -272,10 +275,14 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     world.load_scene(spec)
     grid = world.grid
     agent = world.place_agent_random(rng)
-    ids = world.spawn_random_objects(1, rng, variants=split_variants(spec.split))
+    reach = cfg.agent_max_distance_m  # None (the paper's): the object anywhere in the room
+    near = {} if reach is None else {"near": (agent.x, agent.y), "max_distance": reach}
+    ids = world.spawn_random_objects(1, rng, variants=split_variants(spec.split), **near)
     if not ids:
         return None
     pose = world.object_poses()[0]
+    if reach is not None and math.dist(pose[:2], (agent.x, agent.y)) > reach:  # no room near: put elsewhere
+        return None
     obj = world.objects[0]
     obj_cell = grid.nearest_free_cell(pose[0], pose[1])
     free = np.argwhere(grid.free(with_movables=True))

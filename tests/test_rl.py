@@ -104,10 +104,12 @@ def test_close_objplace_targets_need_no_distractor_in_the_way_and_say_so():
     close = GenerationConfig(min_distance_m=0.5, max_distance_m=1.0)
     assert "set generation.distractors_in_way=0 or generation.max_distance_m >= 1.2" in _why_none("objplace", close)
     assert _why_none("objplace", GenerationConfig()) == "" == _why_none("obsnav", close)
-    eps, _ = generate("objplace", "test", "bedroom_26", 2, 0, replace(close, distractors_in_way=0), 16, False)
+    small = replace(close, distractors_in_way=0, agent_max_distance_m=1.0)  # objplace_small's setting
+    eps, _ = generate("objplace", "test", "bedroom_26", 3, 0, small, 16, False)
     for spec in eps:
         _, _, x, y, _ = spec.objects[spec.target_object]
         assert 0.5 <= np.hypot(x - spec.target[0], y - spec.target[1]) <= 1.0 and len(spec.objects) == 4
+        assert np.hypot(x - spec.agent[0], y - spec.agent[1]) <= 1.0  # the object starts near the agent
 
 
 def test_env_checker_passes(obsnav_episodes, objplace_episodes):

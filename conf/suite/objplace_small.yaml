@@ -1,8 +1,10 @@
-# ObjPlace on bedrooms at a CPU-sized budget: a small setting, not the paper's. The object's target is
-# 0.5-1.0 m away (the paper's and `rl.episodes`' default: at least 2 m), episodes last at most 100 steps
-# and the room holds 3 distractors (other movable objects) anywhere but on the target cell: none is put
-# in the way, which needs a target >= 1.2 m away. The random policy is tested on the same episodes: its
-# rows say what "learnt" has to clear.
+# ObjPlace on bedrooms at a CPU-sized budget: a small setting, not the paper's. The object starts within
+# 1 m of the agent (the paper's: anywhere in the room) and its target 0.5-1.0 m from it (the paper's and
+# `rl.episodes`' default: at least 2 m); episodes last at most 100 steps; the room holds 3 distractors
+# (other movable objects) anywhere but on the target cell, none put in the way (that needs a target
+# >= 1.2 m away). The random policy is tested on the same episodes: its rows say what "learnt" has to clear.
+# (An anecdote, one seed: with the object anywhere in the room, at e80c8cf, PPO's training success
+# stayed at 0-1 % over 25k steps.)
 name: objplace_small
 task: objplace
 seeds: [0, 1, 2]
@@ -17,10 +19,12 @@ eval: [episodes=episodes/objplace_small/test.jsonl, count=250, max_episode_steps
 prepare:
   episodes/objplace_small/train.jsonl:
     - [rl.episodes, task=objplace, split=train, scenes=bedrooms, count=200, generation.min_distance_m=0.5,
-       generation.max_distance_m=1.0, generation.distractors_in_way=0, out=episodes/objplace_small, workers=2, progress=false]
+       generation.max_distance_m=1.0, generation.distractors_in_way=0,
+       generation.agent_max_distance_m=1.0, out=episodes/objplace_small, workers=2, progress=false]
   episodes/objplace_small/test.jsonl:
     - [rl.episodes, task=objplace, split=test, scenes=bedrooms, count=250, generation.min_distance_m=0.5,
-       generation.max_distance_m=1.0, generation.distractors_in_way=0, out=episodes/objplace_small, workers=2, progress=false]
+       generation.max_distance_m=1.0, generation.distractors_in_way=0,
+       generation.agent_max_distance_m=1.0, out=episodes/objplace_small, workers=2, progress=false]
   checkpoints/nie/bedrooms_64.pt:
     - [collect, --scenes, bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
