@@ -33,6 +33,7 @@ import argparse
 import contextlib
 import csv
 import io
+import os
 import sys
 import tempfile
 import time
@@ -224,6 +225,11 @@ def main() -> None:
     print(f"{args.envs} envs, {RES} px, {args.steps} steps each, torch threads {torch.get_num_threads()}")
     print(f"env-only, uniform over {len(Action)} actions  {env:7.1f} steps/s  (the untrained policies' workload)")
     print(f"env-only, no End (long episodes)   {env_no_end:7.1f} steps/s")
+    # CPU time one reset adds, from the two rates: one step in ten ends an episode under uniform
+    # actions, and the envs' processes share min(envs, cores) cores
+    cores = min(args.envs, os.cpu_count() or 1)
+    reset_ms = (1 / env - 1 / env_no_end) * cores * len(Action) * 1e3
+    print(f"with End / without End             {env / env_no_end:7.2f}  (a reset: about {reset_ms:.1f} ms of CPU)")
     print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
     for name, (rate, env_s, learner_s) in ours.items():
         print(
