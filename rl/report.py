@@ -239,6 +239,9 @@ def main(argv=None) -> int:
     parser.add_argument("--readme", default="README.md", help="whose <!-- rl.report results/SUITE --> part to renew")
     args = parser.parse_args(argv)
     if args.results:
+        import rl.results
+
+        rl.results.P_IMPROVEMENT_CACHE = Path(args.out) / "p_improvement_cache.json"
         folder = Path(args.results)
         text = suite_report(folder)
         print(text)

@@ -14,16 +14,23 @@ and RGB-D-K) as probabilities of improvement on SR and SPL, with what each
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
 import numpy as np
+
+from data.atomic import write_json_atomic
 
 EFFORT = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
 BOOTSTRAP_REPS = 5000
 # a probability of improvement's resample runs a Mann-Whitney test per scene (scipy): seconds per
 # thousand, so those intervals take fewer resamples than the means'
 P_IMPROVEMENT_REPS = 2000
+# where python -m rl.report keeps the probabilities of improvement it computed, by the content of the
+# two score matrices (git-ignored): a new record then recomputes only its own method's pairs. None
+# (tests, make test-slow): computed every time.
+P_IMPROVEMENT_CACHE: Path | None = None
 
 
 def load_records(folder: str | Path) -> dict[str, list[dict]]:
@@ -66,11 +73,31 @@ def p_improvement(scores: np.ndarray, baseline: np.ndarray, seed: int = 0) -> tu
     """rliable's probability that a run of ``scores`` beats a run of ``baseline`` (score matrices of
     runs x scenes), with its 95 % interval; one bootstrap per pair, so a pair gives the same numbers
     in every table that shows it."""
+    from importlib.metadata import version
+
     from rliable import metrics
 
-    pair, reps = {"pair": (scores, baseline)}, min(P_IMPROVEMENT_REPS, BOOTSTRAP_REPS)
-    point, ci = _interval_estimates(pair, metrics.probability_of_improvement, seed, reps)
-    return float(np.ravel(point["pair"])[0]), *map(float, np.ravel(ci["pair"])[:2])
+    reps = min(P_IMPROVEMENT_REPS, BOOTSTRAP_REPS)
+    digest = hashlib.sha256(repr((scores.shape, baseline.shape, seed, reps, version("rliable"))).encode())
+    digest.update(np.ascontiguousarray(scores, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(baseline, dtype=np.float64).tobytes())
+    key, cache = digest.hexdigest(), _read_cache()
+    if key not in cache:
+        point, ci = _interval_estimates({"pair": (scores, baseline)}, metrics.probability_of_improvement, seed, reps)
+        cache[key] = [float(np.ravel(point["pair"])[0]), *map(float, np.ravel(ci["pair"])[:2])]
+        if P_IMPROVEMENT_CACHE is not None:
+            P_IMPROVEMENT_CACHE.parent.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(P_IMPROVEMENT_CACHE, cache)
+    return tuple(cache[key])
+
+
+def _read_cache() -> dict:
+    if P_IMPROVEMENT_CACHE is None or not P_IMPROVEMENT_CACHE.exists():
+        return {}
+    try:
+        return json.loads(P_IMPROVEMENT_CACHE.read_text())
+    except json.JSONDecodeError:  # a cache, not data: start it again
+        return {}
 
 
 def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int = 0) -> dict:
@@ -234,7 +261,7 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
     ]
     for m in rows:
         s = summary[m]
-        p = _pct(s["success_p_improvement"]) if "success_p_improvement" in s else "(baseline)"
+        p = _pct(s["success_p_improvement"]) if "success_p_improvement" in s else "(baseline)" if m == baseline else "–"
         each = " / ".join(f"{100 * v:.0f}" for v in s["per_run_success"])
         lines.append(
             f"| {labels.get(m, m)} | {s['runs']} × {s['episodes'] // max(s['runs'], 1)} | {_pct(s['success_mean'])} "

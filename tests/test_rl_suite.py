@@ -210,3 +210,21 @@ def test_a_failed_or_killed_child_command_says_which_and_why(tmp_path):
     with pytest.raises(RuntimeError, match="killed by SIGKILL; rerun to resume it"):
         python_m(["timeit", "-n", "1", "-r", "1", suicide], log)
     assert log.read_text().count("$ -m") == 2  # both command lines logged
+
+
+def test_probabilities_of_improvement_are_kept_by_content_and_reused(tmp_path, monkeypatch):
+    import rl.results
+
+    monkeypatch.setattr(rl.results, "P_IMPROVEMENT_REPS", 200)
+    monkeypatch.setattr(rl.results, "P_IMPROVEMENT_CACHE", tmp_path / "report" / "cache.json")
+    better, worse = np.array([[1.0, 0.8], [0.9, 1.0]]), np.array([[0.1, 0.0], [0.2, 0.1]])
+    first = rl.results.p_improvement(better, worse)
+    assert first[0] == 1.0 and len(json.loads((tmp_path / "report" / "cache.json").read_text())) == 1
+
+    def no_bootstrap(*args, **kwargs):
+        raise AssertionError("recomputed a pair the cache holds")
+
+    monkeypatch.setattr(rl.results, "_interval_estimates", no_bootstrap)
+    assert rl.results.p_improvement(better, worse) == first  # the same numbers, from the cache
+    with pytest.raises(AssertionError, match="recomputed"):  # other scores: another key
+        rl.results.p_improvement(worse, better)
