@@ -120,7 +120,7 @@ def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
         # as ObsNav frames at 64 px: a few objects in view (0.15 of the 20 slots per frame on average)
         "keypoint_mask": torch.rand(n, NUM_CATEGORIES, generator=g) > 0.99,
     }
-    roll = Rollout(T, {k: obs[k] for k in policy.input_keys}, policy.initial_state(n), 0, policy.nie is not None)
+    roll = Rollout(T, {k: obs[k] for k in policy.input_keys}, policy.initial_state(n), 0, policy.learns_nie)
     for k, v in roll.obs.items():
         v.copy_(obs[k].expand(T, *obs[k].shape))
     roll.actions.random_(0, len(Action), generator=g)

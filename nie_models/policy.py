@@ -82,6 +82,13 @@ class ActorCritic(nn.Module):
         return self.nie_encoder is None or not any(p.requires_grad for p in self.nie_encoder.parameters())
 
     @property
+    def learns_nie(self) -> bool:
+        """L_NIE trains the engine (alpha > 0 and its weights not frozen): rollouts then keep its targets."""
+        if self.nie is None or self.config.nie_alpha <= 0:
+            return False
+        return any(p.requires_grad for p in self.nie.parameters())
+
+    @property
     def input_keys(self) -> tuple[str, ...]:
         """The observations this policy reads (what a rollout keeps for the update)."""
         keys = ["rgb", "depth", "goal"]

@@ -114,12 +114,7 @@ def losses(model: ActorCritic, mb: dict, cfg: PPOConfig) -> dict:
     out = {"policy": policy, "value": value, "entropy": entropy}
     total = policy + cfg.value_coef * value - cfg.entropy_coef * entropy
     alpha = model.config.nie_alpha
-    if (
-        alpha > 0
-        and "nie_predicted" in aux
-        and "nie_target" in mb
-        and any(p.requires_grad for p in model.nie.parameters())
-    ):
+    if model.learns_nie and "nie_predicted" in aux and "nie_target" in mb:
         l_nie, _ = nie_loss(
             aux["nie_predicted"], mb["nie_target"], mb["obs"]["keypoint_mask"], mb["actions"], mb["nie_pushed"]
         )

@@ -90,7 +90,8 @@ def collect_rollout(
     """
     n, device, with_nie = envs.num_envs, carry.state.device, policy.nie is not None
     kept = {k: carry.obs[k] for k in policy.input_keys}
-    rollout = Rollout(steps, kept, carry.state, policy.nie.out_dim if policy.nie_frozen else 0, with_nie)
+    # the NIE's ground truth only where L_NIE trains it (not for a frozen engine, nor RGB-D-K)
+    rollout = Rollout(steps, kept, carry.state, policy.nie.out_dim if policy.nie_frozen else 0, policy.learns_nie)
     obs, state, starts = carry.obs, carry.state, carry.starts
     ended, env_s = [], 0.0
     for t in range(steps):
@@ -110,7 +111,7 @@ def collect_rollout(
             after = observe(final_observations(next_obs, infos, done), device, with_nie and trunc.any())
         else:
             after = next_t
-        if with_nie:
+        if rollout.nie_target is not None:
             rollout.nie_target[t] = nie_targets(obs, after)
             rollout.nie_pushed[t] = pushed_slots(step_info(infos, "pushed_category", n), device)
         if trunc.any():

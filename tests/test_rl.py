@@ -242,6 +242,9 @@ def test_a_truncated_episode_bootstraps_from_the_value_of_its_final_observation(
     assert not torch.allclose(roll.final_values[3], roll.values[3])
     targets_ok = roll.nie_target.abs().sum(dim=(2, 3, 4)) > 0
     assert targets_ok[truncated].any() or not roll.obs["keypoint_mask"][truncated].any()
+    policy.nie.requires_grad_(False)  # a frozen engine: L_NIE trains nothing, so no targets are made
+    assert collect_rollout(policy, envs, carry, 2)[0].nie_target is None
+    assert not zoo.build("rgbd_k", "obsnav", RES).learns_nie  # RGB-D-K: the NIE network, trained by PPO alone
     envs.close()
 
 
