@@ -105,9 +105,15 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
     from rliable import metrics
 
     def interval(scores: dict, func) -> dict:
-        point, ci = _interval_estimates(scores, func, seed)
-        # one aggregate per call: the point is a scalar (or its 1-array), the interval its (low, high)
-        return {k: (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2])) for k in scores}
+        out = {}
+        for (
+            k,
+            matrix,
+        ) in scores.items():  # one bootstrap per method: its interval is the same whatever else is in the table
+            point, ci = _interval_estimates({k: matrix}, func, seed)
+            # one aggregate per call: the point is a scalar (or its 1-array), the interval its (low, high)
+            out[k] = (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2]))
+        return out
 
     out = {m: {"runs": len(rs), "episodes": sum(len(r["episodes"]) for r in rs)} for m, rs in records.items()}
     for metric in ("success", "spl"):
@@ -132,6 +138,9 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
 
 # The paper's comparisons: each NIE variant against PPO, CPC|A and RGB-D-K, where a suite has them.
 PAPER_BASELINES = ("rgbd", "cpca", "rgbd_k")
+# A verdict needs this many runs on each side: the bootstrap resamples runs within each scene, so with
+# fewer its interval holds no seed-to-seed spread (one run against one gives P's interval a width of 0).
+MIN_RUNS_FOR_VERDICT = 3
 
 
 def summarise_comparisons(
@@ -140,7 +149,8 @@ def summarise_comparisons(
     """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``, and
     for every method against the random policy where a suite has one (``random``): the probability
     that a run of the method beats a run of the other, on SR and on SPL, with 95 % intervals, and
-    what that interval supports: "better" (above 0.5), "worse" (below), or neither.
+    what that interval supports: "better" (above 0.5), "worse" (below), or neither; no verdict where
+    a side has fewer than MIN_RUNS_FOR_VERDICT runs.
 
     ``summary`` (:func:`summarise`'s, same records and seed) lends its P(SR > ``baseline``) values:
     the same numbers (one bootstrap per pair), not computed twice (each takes seconds)."""
@@ -157,7 +167,11 @@ def summarise_comparisons(
             else:
                 p, low, high = p_improvement(scores[row["method"]], scores[row["versus"]], seed)
             row[f"{metric}_p_improvement"] = (p, low, high)
-            row[f"{metric}_verdict"] = "better" if low > 0.5 else "worse" if high < 0.5 else "not resolved"
+            runs = len(records[row["method"]]), len(records[row["versus"]])
+            if min(runs) < MIN_RUNS_FOR_VERDICT:
+                row[f"{metric}_verdict"] = f"too few runs ({runs[0]} vs {runs[1]})"
+            else:
+                row[f"{metric}_verdict"] = "better" if low > 0.5 else "worse" if high < 0.5 else "not resolved"
     return out
 
 
@@ -166,7 +180,8 @@ def markdown_comparisons(comparisons: list[dict], labels: dict[str, str]) -> str
     lines = [
         "The paper's comparisons (each NIE against PPO, CPC|A and RGB-D-K, where the suite has them) and,",
         "where it has one, every method against the random policy: the probability that a run of the method",
-        "beats a run of the other (0.5: no difference), with its 95 % interval, and what that interval supports.",
+        "beats a run of the other (0.5: no difference), with its 95 % interval, and what that interval supports",
+        f"(none where a side has fewer than {MIN_RUNS_FOR_VERDICT} runs: the interval then lacks seed-to-seed spread).",
         "",
         "| method | versus | P(SR better) | SR: 95 % supports | P(SPL better) | SPL: 95 % supports |",
         "|---|---|---|---|---|---|",

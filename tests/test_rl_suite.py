@@ -178,7 +178,7 @@ def test_a_random_baseline_gets_a_row_and_every_method_is_compared_with_it(tmp_p
 
     monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
     folder = tmp_path / "res" / "made_up"
-    runs = {"random": [0, 0, 0], "rgbd": [0, 0, 0], "nie-scratch": [1, 1, 1]}  # SR of every episode of a run
+    runs = {"random": [0, 0, 0], "rgbd": [0, 0, 0], "nie-scratch": [1, 1, 1], "nie-pretrained": [1, 1]}
     for method, seeds in runs.items():
         (folder / method).mkdir(parents=True)
         for seed, v in enumerate(seeds):
@@ -190,6 +190,8 @@ def test_a_random_baseline_gets_a_row_and_every_method_is_compared_with_it(tmp_p
     written = json.loads((folder / "summary.json").read_text())
     pairs = {(c["method"], c["versus"]): c["success_verdict"] for c in written["comparisons"]}
     assert pairs == {
+        ("nie-pretrained", "rgbd"): "too few runs (2 vs 3)",  # however clear: 2 seeds are no interval
+        ("nie-pretrained", "random"): "too few runs (2 vs 3)",
         ("nie-scratch", "rgbd"): "better",
         ("nie-scratch", "random"): "better",
         ("rgbd", "random"): "not resolved",
@@ -228,3 +230,18 @@ def test_probabilities_of_improvement_are_kept_by_content_and_reused(tmp_path, m
     assert rl.results.p_improvement(better, worse) == first  # the same numbers, from the cache
     with pytest.raises(AssertionError, match="recomputed"):  # other scores: another key
         rl.results.p_improvement(worse, better)
+
+
+def test_a_methods_interval_does_not_depend_on_the_other_methods(tmp_path, monkeypatch):
+    import rl.results
+
+    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    rng = np.random.default_rng(0)  # scores of many values, so that the intervals' ends depend on the draws
+
+    def runs(method):
+        return [fake_record(method, k, {"a": list(rng.random(4)), "b": list(rng.random(4))}) for k in range(6)]
+
+    ppo, other = runs("rgbd"), runs("cpca")
+    alone = rl.results.summarise({"rgbd": ppo})["rgbd"]
+    beside = rl.results.summarise({"cpca": other, "rgbd": ppo})["rgbd"]
+    assert alone["success_mean"] == beside["success_mean"] and alone["spl_iqm"] == beside["spl_iqm"]
