@@ -8,7 +8,8 @@ tables give the mean and the interquartile mean (IQM) with 95 % intervals,
 and the probability that it improves on the baseline (PPO) with its interval,
 beside the effort it spent (pushes, objects disturbed, their displacement).
 For the NIEs a second table gives the paper's comparisons (against PPO, CPC|A
-and RGB-D-K) as probabilities of improvement on SR and SPL, with what each
+and RGB-D-K), and for every method its comparison with the random policy where
+a suite has one, as probabilities of improvement on SR and SPL, with what each
 95 % interval supports.
 """
 
@@ -106,10 +107,8 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
 
     def interval(scores: dict, func) -> dict:
         out = {}
-        for (
-            k,
-            matrix,
-        ) in scores.items():  # one bootstrap per method: its interval is the same whatever else is in the table
+        # one bootstrap per method: its interval does not depend on which other methods the table has
+        for k, matrix in scores.items():
             point, ci = _interval_estimates({k: matrix}, func, seed)
             # one aggregate per call: the point is a scalar (or its 1-array), the interval its (low, high)
             out[k] = (float(np.ravel(point[k])[0]), *map(float, np.ravel(ci[k])[:2]))

@@ -58,9 +58,13 @@ def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
     return picked
 
 
+def results_folder(cfg: dict) -> Path:
+    """Where the suite's records go: results/<suite>/, or the folder of the suite it joins (records_in)."""
+    return Path(cfg["results"]) / (cfg["suite"].get("records_in") or cfg["suite"]["name"])
+
+
 def record_path(cfg: dict, method: str, seed: int) -> Path:
-    table = cfg["suite"].get("records_in") or cfg["suite"]["name"]
-    return Path(cfg["results"]) / table / method / f"seed{seed}.json"
+    return results_folder(cfg) / method / f"seed{seed}.json"
 
 
 def run_folder(cfg: dict, method: str, seed: int) -> Path:
@@ -95,10 +99,10 @@ def run_one(cfg: dict, method: str, seed: int) -> Path:
     if method in suite["learned_seg"]:  # the same episodes and seed, the segmenter's masks for the simulator's
         evaluations.append([*evaluations[0], "segmentation=learned", f"segmenter={suite['segmenter']}"])
     if cfg["dry_run"]:
-        print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args))
+        print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args is not None))
         return record
     started = time.time()
-    if train:
+    if train is not None:
         python_m(train, folder / "suite.log")
     for evaluate in evaluations:
         python_m(evaluate, folder / "suite.log")
@@ -175,8 +179,7 @@ def run_suite(cfg: dict) -> list[Path]:
 def _suite_job(cfg: dict) -> None:
     records = run_suite(cfg)
     if not cfg["dry_run"]:
-        folder = Path(cfg["results"]) / (cfg["suite"].get("records_in") or cfg["suite"]["name"])
-        print(f"tables: python -m rl.report {folder} ({len(records)} records of this suite there)")
+        print(f"tables: python -m rl.report {results_folder(cfg)} ({len(records)} records of this suite there)")
 
 
 main = hydra_command("rl_suite", _suite_job, errors=(ValueError, OSError, RuntimeError))
