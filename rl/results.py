@@ -127,6 +127,8 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
     for m, rs in records.items():
         episodes = [e for r in rs for e in r["episodes"]]
         out[m]["fdt_mean"] = float(np.mean([e["fdt"] for e in episodes]))
+        steps = float(np.mean([e.get("steps", np.nan) for e in episodes]))  # an early-End policy shows here
+        out[m]["steps_mean"] = None if np.isnan(steps) else steps
         out[m]["per_run_success"] = [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs]
         out[m]["code_versions"] = sorted({r["code_version"] for r in rs})
         for key in EFFORT:  # None where some records predate the term
@@ -264,14 +266,15 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         f"intervals (rliable, {BOOTSTRAP_REPS} resamples, runs x test scenes); P(>{labels.get(baseline, baseline)}):",
         f"probability that a run of the method beats a run of the baseline on SR, with its interval "
         f"({min(P_IMPROVEMENT_REPS, BOOTSTRAP_REPS)} resamples).",
-        "Effort: per episode, pushes that went through, objects moved > 1 cm, their total displacement (m);",
+        "Steps: the mean episode length. Effort: per episode, pushes that went through, objects moved > 1 cm,",
+        "their total displacement (m);",
         "iGibson's effort efficiency and Interactive Navigation Score (INS) where the records have them (rl.metrics).",
         "Masks at test time: the simulator's (ground truth) for every method here; RGB-D-S, RGB-D-K and the",
         "NIEs use them (PPO sees none); a table of learned masks follows where a suite has one.",
         "",
         "| method | runs × episodes | SR mean | SR IQM | SPL mean | FDT m | P(SR > baseline) | SR of each run "
-        "| pushes | disturbed | displacement m | effort eff. | INS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| steps | pushes | disturbed | displacement m | effort eff. | INS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in rows:
         s = summary[m]
@@ -280,7 +283,8 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         lines.append(
             f"| {labels.get(m, m)} | {s['runs']} × {s['episodes'] // max(s['runs'], 1)} | {_pct(s['success_mean'])} "
             f"| {_pct(s['success_iqm'])} | {_pct(s['spl_mean'])} | {s['fdt_mean']:.3f} | {p} | {each} "
-            f"| {_num(s['pushes'], 1)} | {_num(s['objects_disturbed'], 2)} | {_num(s['displacement_m'], 2)} "
+            f"| {_num(s.get('steps_mean'), 1)} | {_num(s['pushes'], 1)} | {_num(s['objects_disturbed'], 2)} "
+            f"| {_num(s['displacement_m'], 2)} "
             f"| {_num(s['effort_efficiency'], 2)} | {_num(s['ins'], 2)} |"
         )
     versions = sorted({v for s in summary.values() for v in s["code_versions"]})
