@@ -22,6 +22,7 @@ import numpy as np
 from cli import generated_block, renew_generated_block, run_main
 from nie_models import zoo
 from rl.config import config_group
+from rl.results import RANDOM
 from rl.tasks import TASKS
 
 matplotlib.use("Agg")
@@ -36,7 +37,7 @@ def method_label(method: str) -> str:
     than the affine one (``nie.predictor``, the dynamics benchmark's) is named
     after it: ``nie-pretrained-relational``. Unknown methods keep their key.
     """
-    if method == "random":  # a suite's random_baseline
+    if method == RANDOM:  # a suite's random_baseline
         return "Random policy"
     model, _, nie = method.partition("-")
     nie, _, engine = nie.partition("-")
@@ -51,7 +52,7 @@ def method_label(method: str) -> str:
 
 def method_order(methods) -> list[str]:
     """The paper's row order (the zoo's), each model's +nie=... runs after it; unknown methods last."""
-    rows = {name: k for k, name in enumerate(zoo.model_names())} | {"random": -1}  # the floor first
+    rows = {name: k for k, name in enumerate(zoo.model_names())} | {RANDOM: -1}  # the floor first
     return sorted(methods, key=lambda m: (rows.get(m.partition("-")[0], len(rows)), m))
 
 
@@ -215,7 +216,7 @@ def suite_report(folder: Path) -> str:
     (folder / "README.md").write_text(text)
     (folder / "summary.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
     records = load_records(folder)
-    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != "random"}
+    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
     return text
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from data.atomic import write_json_atomic
 
+RANDOM = "random"  # the method name of a suite's untrained uniform policy (rl.suite's random_baseline)
 EFFORT = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
 BOOTSTRAP_REPS = 5000
 # a probability of improvement's resample runs a Mann-Whitney test per scene (scipy): seconds per
@@ -157,8 +158,8 @@ def summarise_comparisons(
     the same numbers (one bootstrap per pair), not computed twice (each takes seconds)."""
     nies = sorted(m for m in records if m.startswith("nie"))
     out = [{"method": m, "versus": b} for m in nies for b in PAPER_BASELINES if b in records]
-    if "random" in records:  # learnt at all?
-        out += [{"method": m, "versus": "random"} for m in sorted(records) if m != "random"]
+    if RANDOM in records:  # learnt at all?
+        out += [{"method": m, "versus": RANDOM} for m in sorted(records) if m != RANDOM]
     for metric in ("success", "spl"):
         scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
         for row in out:

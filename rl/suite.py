@@ -30,10 +30,10 @@ from pathlib import Path
 import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml composes)
 from cli import code_version, hydra_command, python_m
 from data.atomic import write_json_atomic
+from rl.results import RANDOM
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
 MAX_CURVE_ROWS = 200  # the record keeps at most this many rows of metrics.csv, evenly spaced
-RANDOM = "random"  # the method name of the untrained uniform policy (a suite's random_baseline)
 
 
 def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
