@@ -13,7 +13,9 @@ follows the paper (section 4):
   distractors: other movable objects of other categories, some of them on
   the object's shortest path to the target (in the way), the rest anywhere.
   The target cell stays free. Its shortest path length (SPL's L) is measured
-  without the distractors, which can be pushed aside.
+  without the distractors, which can be pushed aside. Small settings can put
+  the object near the agent and the target where simulated pushes from the
+  start leave it (``target_pushes``), so the target is known to be reachable.
 
 Every random choice follows from the episode seed.
 """
@@ -21,7 +23,7 @@ Every random choice follows from the episode seed.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -76,6 +78,10 @@ class GenerationConfig:
     # ObjPlace: at most this far (straight line) from the agent's start to the object; null (the paper's):
     # anywhere in the room
     agent_max_distance_m: float | None = None
+    # ObjPlace: the target is where this many pushes, simulated from the agent's start (which then faces
+    # the object), leave the object, min-max_distance_m from where it started: a target known to be
+    # reachable. null (the paper's): any free cell min-max_distance_m from the object
+    target_pushes: int | None = None
 
 
 def episode_id(task: str, scene: str, index: int) -> str:
@@ -285,6 +291,8 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
         return None
     obj = world.objects[0]
     obj_cell = grid.nearest_free_cell(pose[0], pose[1])
+    if cfg.target_pushes:
+        return _objplace_by_pushes(world, scene, seed, index, cfg, rng, agent, obj_cell)
     free = np.argwhere(grid.free(with_movables=True))
     centres = (free + 0.5) * grid.cell
     distance = np.linalg.norm(centres - pose[:2], axis=1)
@@ -316,15 +324,85 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     )
 
 
+def _objplace_by_pushes(world: World, scene, seed, index, cfg: GenerationConfig, rng, agent, obj_cell):
+    """ObjPlace with a target that ``cfg.target_pushes`` pushes reach: the agent turns (on its start
+    cell) to face the object, the distractors go anywhere, and the episode is rebuilt as every reset
+    rebuilds it before the pushes are simulated, so the same pushes in the env land the object where
+    they did here (up to the solver's run-to-run jitter, well inside the 0.2 m success radius)."""
+    if obj_cell is None or cfg.distractors_in_way:
+        return None  # "in the way" needs a path to the target, which isn't known before the pushes
+    for quarter in rng.permutation(4):
+        agent = world.place_agent(agent.x, agent.y, float(quarter) * math.pi / 2)
+        if world.visible_objects()[0]:
+            break
+    else:
+        return None
+    if not _spawn_distractors(
+        world, rng, world.objects[0].category, None, None, split_variants(scene_spec(scene).split), cfg
+    ):
+        return None
+    poses = world.object_poses()
+    objects = tuple(
+        (o.category, o.spec.variant, float(p[0]), float(p[1]), float(pb_yaw(p))) for o, p in zip(world.objects, poses)
+    )
+    start_xy = poses[0][:2].copy()
+    draft = EpisodeSpec(
+        "objplace",
+        episode_id("objplace", scene, index),
+        scene,
+        scene_spec(scene).split,
+        seed,
+        (agent.x, agent.y, agent.yaw),
+        (float("nan"), float("nan")),
+        objects,
+        target_object=0,
+    )
+    try:
+        load_episode(world, draft)
+    except ValueError:
+        return None
+    for _ in range(cfg.target_pushes):
+        if not _push_object_zero(world, rng):
+            return None
+    target = tuple(float(v) for v in world.object_poses()[0][:2])
+    if not cfg.min_distance_m <= math.dist(target, start_xy) <= cfg.max_distance_m:
+        return None
+    grid = world.grid
+    obj_xy = _cell_centre(world, obj_cell)
+    length = grid.geodesic((agent.x, agent.y), obj_xy) + grid.geodesic(obj_xy, target)
+    if not np.isfinite(length):
+        return None
+    return replace(draft, target=target, shortest_path_m=float(length))
+
+
+def _push_object_zero(world: World, rng) -> bool:
+    """One push, in a random direction among those that move the episode's object (object 0) and no
+    other object by more than a centimetre; False if none does."""
+    directions = list(PUSH_DIRECTIONS)
+    for k in rng.permutation(len(directions)):
+        snapshot = world.save_objects()
+        before = world.object_poses()[:, :3]
+        result = world.step(directions[k])
+        moved = np.linalg.norm(world.object_poses()[:, :3] - before, axis=1)
+        if result.success and moved[0] > 0.05 and (moved[1:] <= 0.01).all():
+            return True
+        world.restore_objects(snapshot)
+    return False
+
+
 IN_WAY_CLEARANCE_M = 0.6  # a distractor "in the way" stands at least this far from the object and the target
 
 
 def _spawn_distractors(world: World, rng, category: str, obj_xy, target, variants, cfg: GenerationConfig) -> bool:
     """ObjPlace's other objects: ``distractors_in_way`` on the object's path to the target (at
     least IN_WAY_CLEARANCE_M from both ends), the rest anywhere; none on the target cell. False if they
-    don't fit."""
+    don't fit. With no target (None: it is not chosen yet), all go anywhere."""
     grid = world.grid
     others = [c for c in CATEGORIES if c != category]
+    if target is None:
+        return all(
+            world.spawn_random_objects(1, rng, variants=variants, categories=others) for _ in range(cfg.distractors)
+        )
     target_cell = grid.cell_of(*target)
     path = [_cell_centre(world, c) for c in grid.path(obj_xy, target)]
     in_way = [p for p in path if min(math.dist(p, obj_xy), math.dist(p, target)) >= IN_WAY_CLEARANCE_M]

@@ -19,7 +19,7 @@ from rl.metrics import EpisodeTracker
 from rl.ppo import PPOConfig, advantages, losses, minibatch, update
 from rl.rollout import collect_rollout, reset
 from rl.tasks import EpisodeSpec, GenerationConfig, generate_objplace, generate_obsnav, load_episode, pushes_to_open
-from sim.actions import Action
+from sim.actions import PUSH_DIRECTIONS, Action
 from sim.config import WorldConfig
 from sim.world import World
 
@@ -104,12 +104,34 @@ def test_close_objplace_targets_need_no_distractor_in_the_way_and_say_so():
     close = GenerationConfig(min_distance_m=0.5, max_distance_m=1.0)
     assert "set generation.distractors_in_way=0 or generation.max_distance_m >= 1.2" in _why_none("objplace", close)
     assert _why_none("objplace", GenerationConfig()) == "" == _why_none("obsnav", close)
-    small = replace(close, distractors_in_way=0, agent_max_distance_m=1.0)  # objplace_small's setting
+    small = replace(close, distractors_in_way=0, agent_max_distance_m=1.0)  # the object near the agent
     eps, _ = generate("objplace", "test", "bedroom_26", 3, 0, small, 16, False)
     for spec in eps:
         _, _, x, y, _ = spec.objects[spec.target_object]
         assert 0.5 <= np.hypot(x - spec.target[0], y - spec.target[1]) <= 1.0 and len(spec.objects) == 4
         assert np.hypot(x - spec.agent[0], y - spec.agent[1]) <= 1.0  # the object starts near the agent
+
+
+def test_objplace_targets_one_push_away_are_reached_by_that_push_in_the_env(sim):
+    """objplace_small's targets: the agent faces the object and some push, then End, succeeds in the
+    env (which rebuilds the episode as every reset does); pushes that miss do not succeed."""
+    cfg = GenerationConfig(min_distance_m=0.3, max_distance_m=1.0, distractors_in_way=0, agent_max_distance_m=1.0)
+    cfg = replace(cfg, target_pushes=1)
+    eps = [e for e in (generate_objplace(sim, "bedroom_26", 300 + i, i, cfg) for i in range(12)) if e is not None]
+    assert len(eps) >= 3
+    env = InteractiveNavEnv("objplace", eps, WORLD, shuffle=False)
+    for k, spec in enumerate(eps):
+        _, _, x, y, _ = spec.objects[spec.target_object]
+        assert 0.3 <= np.hypot(x - spec.target[0], y - spec.target[1]) <= 1.0 and len(spec.objects) == 4
+        successes = []
+        for push in PUSH_DIRECTIONS:
+            env.reset(options={"episode": k})
+            assert env.world.visible_objects()[spec.target_object], spec.episode_id  # it faces the object
+            env.step(push)
+            _, reward, terminated, _, info = env.step(Action.End)
+            successes.append(info["metrics"]["success"])
+            assert terminated and (reward > 9) == bool(info["metrics"]["success"])
+        assert sum(successes) >= 1, spec.episode_id
 
 
 def test_env_checker_passes(obsnav_episodes, objplace_episodes):
