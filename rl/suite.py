@@ -12,7 +12,10 @@ that shares another's episodes and budget can record into that one's folder
 obsnav_small); the record still names the suite that ran it.
 
 It resumes: a run with a record is skipped, and a killed run resumes from
-its checkpoint (rl.train's own resume). Missing inputs (episode files, a
+its checkpoint (rl.train's own resume). A record keeps the sha256 of the
+episode files it was made on; records made on other episodes than the files
+hold now (the episodes were regenerated) stop the suite instead of being
+counted as done. Missing inputs (episode files, a
 pretrained engine) are made first by the commands the suite lists under
 ``prepare``. ``jobs=N`` trains N runs side by side; beyond one machine, give
 each job one part of the grid with ``only=`` and a Hydra launcher:
@@ -22,6 +25,7 @@ each job one part of the grid with ``only=`` and a Hydra launcher:
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -84,6 +88,29 @@ def prepare(suite: dict, dry_run: bool) -> None:
             raise RuntimeError(f"the commands suite {suite['name']} lists for {path} did not make it")
 
 
+def episode_files(suite: dict) -> list[str]:
+    """The episode files the suite's runs train and test on (their ``episodes=`` settings)."""
+    files = [a.partition("=")[2] for a in [*suite["train"], *suite["eval"]] if str(a).startswith("episodes=")]
+    return list(dict.fromkeys(files))
+
+
+def episodes_sha256(suite: dict) -> dict[str, str]:
+    return {path: hashlib.sha256(Path(path).read_bytes()).hexdigest() for path in episode_files(suite)}
+
+
+def stale_records(suite: dict, records: list[Path]) -> list[str]:
+    """Records made on other episodes than the suite's files hold now (a changed ``prepare:`` setting,
+    regenerated files): they would be counted as done, and tabled beside runs on the new episodes.
+    Records from before fingerprints were kept can't be checked and pass."""
+    now = episodes_sha256(suite)
+    stale = []
+    for path in records:
+        made_on = json.loads(path.read_text()).get("episodes_sha256")
+        changed = [f for f, sha in (made_on or {}).items() if now.get(f, sha) != sha]
+        stale += [f"{path} ({', '.join(changed)} changed since)"] if changed else []
+    return stale
+
+
 def run_one(cfg: dict, method: str, seed: int) -> Path:
     """Train, evaluate and record one run (resuming a killed one); returns its record."""
     suite, folder, record = cfg["suite"], run_folder(cfg, method, seed), record_path(cfg, method, seed)
@@ -133,6 +160,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "task": cfg["suite"]["task"],
         "code_version": code_version(),
         "seconds": round(seconds, 1),
+        "episodes_sha256": episodes_sha256(cfg["suite"]),
         "config": policy["config"],
         "curve": [] if method == RANDOM else read_curve(folder / "metrics.csv"),
         "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},
@@ -162,6 +190,13 @@ def run_suite(cfg: dict) -> list[Path]:
     todo = [(m, s) for m, s in runs if not record_path(cfg, m, s).exists()]
     print(f"suite {suite['name']}: {len(runs)} runs, {len(runs) - len(todo)} recorded, {len(todo)} to run", flush=True)
     prepare(suite, cfg["dry_run"])
+    done = [record_path(cfg, m, s) for m, s in runs if (m, s) not in todo]
+    if not cfg["dry_run"] and (stale := stale_records(suite, done)):
+        raise ValueError(
+            f"suite {suite['name']}: {len(stale)} records were made on other episodes than the suite's files "
+            "hold now: " + "; ".join(stale) + ". Delete (or move) them to rerun those runs on these episodes, "
+            "or restore the episode files they were made on"
+        )
     if suite["learned_seg"] and not cfg["dry_run"] and not Path(suite["segmenter"]).exists():
         raise FileNotFoundError(
             f"segmenter={suite['segmenter']}: no such file; list it under the suite's prepare: or train one "

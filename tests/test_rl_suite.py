@@ -1,5 +1,6 @@
 """rl.suite: a declared grid of runs trained, evaluated and recorded; finished runs skipped."""
 
+import hashlib
 import json
 
 import numpy as np
@@ -72,6 +73,31 @@ def test_the_random_baseline_is_tested_untrained_on_the_same_episodes(tmp_path, 
     assert ids == [e["episode_id"] for e in second["episodes"]] and len(ids) == 2
     with pytest.raises(ValueError, match="say random_baseline: true"):
         plan(cfg["suite"] | {"methods": {"random": []}}, None)
+
+
+def test_records_made_on_other_episodes_stop_the_suite_before_it_counts_them(tmp_path, episodes_file):
+    """A record remembers the episode files it was made on: after they change (a new prepare: setting),
+    the suite refuses to count it as done or run beside it, and says which record and how to go on."""
+    import shutil
+
+    mine = tmp_path / "eps"
+    shutil.copytree(episodes_file.parent, mine)
+    cfg = suite_config(tmp_path, mine / "train.jsonl", only="random/0")
+    cfg["suite"]["random_baseline"] = True
+    [record] = run_suite(cfg)
+    assert json.loads(record.read_text())["episodes_sha256"] == {
+        str(mine / "train.jsonl"): hashlib.sha256((mine / "train.jsonl").read_bytes()).hexdigest()
+    }
+    original = (mine / "train.jsonl").read_text()
+    (mine / "train.jsonl").write_text(original.splitlines(keepends=True)[0])  # the episodes regenerated
+    with pytest.raises(
+        ValueError,
+        match=r"1 records were made on other episodes.*seed0.json \(.*train.jsonl "
+        r"changed since\).*Delete \(or move\) them",
+    ):
+        run_suite(cfg)
+    (mine / "train.jsonl").write_text(original)
+    assert run_suite(cfg) == [record]  # the same episodes again: counted as done
 
 
 def test_a_failed_run_says_which_command_and_where_its_log_is(tmp_path, episodes_file):
