@@ -15,7 +15,8 @@ It resumes: a run with a record is skipped, and a killed run resumes from
 its checkpoint (rl.train's own resume). A record keeps the sha256 of the
 episode files it was made on; records made on other episodes than the files
 hold now (the episodes were regenerated) stop the suite instead of being
-counted as done. Missing inputs (episode files, a
+counted as done, and so does an existing episode file whose ``.json`` says it
+was made with other settings than its ``prepare:`` command gives. Missing inputs (episode files, a
 pretrained engine) are made first by the commands the suite lists under
 ``prepare``. ``jobs=N`` trains N runs side by side; beyond one machine, give
 each job one part of the grid with ``only=`` and a Hydra launcher:
@@ -76,9 +77,16 @@ def run_folder(cfg: dict, method: str, seed: int) -> Path:
 
 
 def prepare(suite: dict, dry_run: bool) -> None:
-    """Make each missing input the suite needs, with the commands it lists for it."""
+    """Make each missing input the suite needs, with the commands it lists for it. An episode file
+    that exists must have been made with the settings its command gives (its ``.json`` says)."""
     for path, commands in suite["prepare"].items():
         if Path(path).exists():
+            for args in commands:
+                if args and args[0] == "rl.episodes" and (differ := _episode_settings_differ(path, args[1:])):
+                    raise ValueError(
+                        f"suite {suite['name']}: {path} was made with other settings than its prepare: command "
+                        f"gives ({'; '.join(differ)}): delete it (and its .json) to make it again with these"
+                    )
             continue
         for args in commands:
             print(f"{suite['name']}: making {path}: python -m {' '.join(map(str, args))}", flush=True)
@@ -109,6 +117,29 @@ def stale_records(suite: dict, records: list[Path]) -> list[str]:
         changed = [f for f, sha in (made_on or {}).items() if now.get(f, sha) != sha]
         stale += [f"{path} ({', '.join(changed)} changed since)"] if changed else []
     return stale
+
+
+def _episode_settings_differ(path: str, overrides: list) -> list[str]:
+    """The ``rl.episodes`` settings that the episode file's ``.json`` records with another value than
+    the command's ``overrides`` give: every generation.* setting (one the command leaves out has its
+    default), and task, split, scenes and count where the command gives them."""
+    from dataclasses import asdict
+
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from rl.tasks import GenerationConfig
+
+    made = json.loads(Path(path).with_suffix(".json").read_text())
+    wanted = {f"generation.{k}": v for k, v in asdict(GenerationConfig()).items()}
+    for override in OverridesParser.create().parse_overrides(list(map(str, overrides))):
+        wanted[override.key_or_group] = override.value()
+    recorded = {f"generation.{k}": v for k, v in made.get("generation", {}).items()}
+    recorded |= {k: made[k] for k in ("task", "split", "scenes", "count") if k in made}
+    return [
+        f"{key}: {recorded[key]!r} in the file, {wanted[key]!r} in the command"
+        for key in recorded
+        if key in wanted and recorded[key] != wanted[key]
+    ]
 
 
 def run_one(cfg: dict, method: str, seed: int) -> Path:

@@ -9,7 +9,7 @@ from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
 from cli import compose
-from rl.suite import plan, record_path, run_suite
+from rl.suite import plan, prepare, record_path, run_suite
 
 RES = 40
 
@@ -98,6 +98,30 @@ def test_records_made_on_other_episodes_stop_the_suite_before_it_counts_them(tmp
         run_suite(cfg)
     (mine / "train.jsonl").write_text(original)
     assert run_suite(cfg) == [record]  # the same episodes again: counted as done
+
+
+def test_an_episode_file_made_with_other_settings_than_the_suite_gives_is_refused(tmp_path):
+    """prepare: makes only missing files, so a file made with other generation settings (an older
+    version of the suite) would be trained on silently: its .json says how it was made, and a
+    setting that differs from the command's (or from the default, where the command gives none) stops
+    the suite with both values."""
+    path = tmp_path / "train.jsonl"
+    path.write_text("")
+    made = {"task": "objplace", "count": 200, "generation": {"min_distance_m": 0.3, "target_pushes": 1}}
+    (tmp_path / "train.json").write_text(json.dumps(made))
+    command = ["rl.episodes", "task=objplace", "count=200", "generation.min_distance_m=0.3", "workers=2"]
+    suite = {"name": "tiny", "prepare": {str(path): [[*command, "generation.target_pushes=1"]]}}
+    prepare(suite, dry_run=True)  # as made: nothing to say
+    suite["prepare"][str(path)] = [command]  # target_pushes left to its default (null)
+    with pytest.raises(
+        ValueError,
+        match=r"train.jsonl was made with other settings .*generation.target_pushes: "
+        r"1 in the file, None in the command.*delete it",
+    ):
+        prepare(suite, dry_run=True)
+    suite["prepare"][str(path)] = [[*command[:2], "count=250", *command[3:], "generation.target_pushes=1"]]
+    with pytest.raises(ValueError, match="count: 200 in the file, 250 in the command"):
+        prepare(suite, dry_run=True)
 
 
 def test_a_failed_run_says_which_command_and_where_its_log_is(tmp_path, episodes_file):
