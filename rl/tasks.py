@@ -82,6 +82,16 @@ class GenerationConfig:
     # the object), leave the object, min-max_distance_m from where it started: a target known to be
     # reachable. null (the paper's): any free cell min-max_distance_m from the object
     target_pushes: int | None = None
+    # ObjPlace with target_pushes: the pushes those may be (Action names); null: any of the four.
+    # [PushAhead]: the target straight on past the object, a rung below any direction
+    target_push_actions: list[str] | None = None
+
+    def __post_init__(self):
+        valid = [a.name for a in PUSH_DIRECTIONS]
+        if self.target_push_actions is not None and (
+            not self.target_push_actions or not set(self.target_push_actions) <= set(valid)
+        ):
+            raise ValueError(f"generation.target_push_actions={self.target_push_actions}; valid: a list of {valid}")
 
 
 def episode_id(task: str, scene: str, index: int) -> str:
@@ -362,7 +372,7 @@ def _objplace_by_pushes(world: World, scene, seed, index, cfg: GenerationConfig,
     except ValueError:
         return None
     for _ in range(cfg.target_pushes):
-        if not _push_object_zero(world, rng):
+        if not _push_object_zero(world, rng, cfg.target_push_actions):
             return None
     target = tuple(float(v) for v in world.object_poses()[0][:2])
     if not cfg.min_distance_m <= math.dist(target, start_xy) <= cfg.max_distance_m:
@@ -375,10 +385,10 @@ def _objplace_by_pushes(world: World, scene, seed, index, cfg: GenerationConfig,
     return replace(draft, target=target, shortest_path_m=float(length))
 
 
-def _push_object_zero(world: World, rng) -> bool:
+def _push_object_zero(world: World, rng, actions: list[str] | None = None) -> bool:
     """One push, in a random direction among those that move the episode's object (object 0) and no
     other object by more than a centimetre; False if none does."""
-    directions = list(PUSH_DIRECTIONS)
+    directions = list(PUSH_DIRECTIONS) if actions is None else [Action.parse(a) for a in actions]
     for k in rng.permutation(len(directions)):
         snapshot = world.save_objects()
         before = world.object_poses()[:, :3]

@@ -134,6 +134,23 @@ def test_objplace_targets_one_push_away_are_reached_by_that_push_in_the_env(sim)
         assert sum(successes) >= 1, spec.episode_id
 
 
+def test_objplace_targets_of_a_given_push_are_reached_by_that_push(sim):
+    """target_push_actions=[PushAhead]: the target lies straight on past the object, so PushAhead then
+    End succeeds in every episode; a name that is no push is refused when the settings are made."""
+    cfg = GenerationConfig(min_distance_m=0.3, max_distance_m=1.0, distractors_in_way=0, agent_max_distance_m=1.0)
+    cfg = replace(cfg, target_pushes=1, target_push_actions=["PushAhead"])
+    eps = [e for e in (generate_objplace(sim, "bedroom_26", 400 + i, i, cfg) for i in range(12)) if e is not None]
+    assert len(eps) >= 3
+    env = InteractiveNavEnv("objplace", eps, WORLD, shuffle=False)
+    for k, spec in enumerate(eps):
+        env.reset(options={"episode": k})
+        env.step(Action.PushAhead)
+        *_, info = env.step(Action.End)
+        assert info["metrics"]["success"] == 1.0, spec.episode_id
+    with pytest.raises(ValueError, match="target_push_actions=\\['MoveAhead'\\]; valid: a list of"):
+        GenerationConfig(target_push_actions=["MoveAhead"])
+
+
 def test_env_checker_passes(obsnav_episodes, objplace_episodes):
     check_env(
         InteractiveNavEnv("obsnav", obsnav_episodes, WORLD, segmentation=True, keypoints=True), skip_render_check=True
