@@ -1,0 +1,52 @@
+"""Scripted ObjPlace policies on an episodes file: what a learnt policy's SR should be read against.
+
+    python bench/objplace_scripted.py episodes/objplace_small/test.jsonl [--count 250]
+
+For every episode, from its start: each of the four pushes followed by End
+(a blind "push once, then stop"), and the best of the four (an oracle that
+knows which push the target needs). On episodes made with
+``generation.target_pushes=1`` the oracle succeeds by construction, and the
+mean of the four blind rows is what "push once in a random direction, then
+End" gets: a policy that learnt to push and stop but not which way to push.
+The uniform random policy's row is in the suite's records (method ``random``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import numpy as np  # noqa: E402
+
+from rl.env import InteractiveNavEnv  # noqa: E402
+from sim.actions import PUSH_DIRECTIONS, Action  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("episodes")
+    parser.add_argument("--count", type=int, default=250)
+    parser.add_argument("--resolution", type=int, default=64)
+    args = parser.parse_args()
+    env = InteractiveNavEnv("objplace", args.episodes, {"camera": {"resolution": args.resolution}}, shuffle=False)
+    count = min(args.count, len(env.episodes))
+    success = np.zeros((len(PUSH_DIRECTIONS), count))
+    for k in range(count):
+        for d, push in enumerate(PUSH_DIRECTIONS):
+            env.reset(options={"episode": k})
+            env.step(push)
+            *_, info = env.step(Action.End)
+            success[d, k] = info["metrics"]["success"]
+    env.close()
+    print(f"{args.episodes}: {count} episodes, SR in % (each row: that policy from every episode's start)")
+    for d, push in enumerate(PUSH_DIRECTIONS):
+        print(f"  {push.name} then End: {100 * success[d].mean():5.1f}")
+    print(f"  a random push then End (mean of the four): {100 * success.mean():5.1f}")
+    print(f"  the right push then End (best of the four, an oracle): {100 * success.max(0).mean():5.1f}")
+
+
+if __name__ == "__main__":
+    main()
