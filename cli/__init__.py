@@ -148,7 +148,10 @@ def _keys_at(config_name: str, parent: str) -> list[str]:
 
 
 def code_version() -> str:
-    """Which code made a file: the git commit (with ``+dirty`` if tracked files differ from it), else the version."""
+    """Which code made a file: the git commit (with ``+dirty`` if tracked files differ from it), else the version.
+
+    Changes under results/ don't count: records are what runs make, not code (a suite tree whose
+    old records were removed still runs its commit's code)."""
     import subprocess
     from importlib.metadata import PackageNotFoundError, version
 
@@ -162,7 +165,7 @@ def code_version() -> str:
             ["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
         ).stdout.strip()
         changed = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ":(top)", ":(top,exclude)results"],
             cwd=here,
             capture_output=True,
             text=True,
