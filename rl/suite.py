@@ -12,14 +12,14 @@ that shares another's episodes and budget can record into that one's folder
 obsnav_small); the record still names the suite that ran it.
 
 It resumes: a run with a record is skipped, and a killed run resumes from
-its checkpoint (rl.train's own resume). A record keeps the sha256 of the
-episode files it was made on; records made on other episodes than the files
-hold now (the episodes were regenerated) stop the suite instead of being
-counted as done, and so does an existing episode file whose ``.json`` says it
-was made with other settings than its ``prepare:`` command gives. Missing inputs (episode files, a
+its checkpoint (rl.train's own resume). Missing inputs (episode files, a
 pretrained engine) are made first by the commands the suite lists under
-``prepare``. ``jobs=N`` trains N runs side by side; beyond one machine, give
-each job one part of the grid with ``only=`` and a Hydra launcher:
+``prepare``. A record keeps the sha256 of the episode files it was made on:
+records made on other episodes than the files hold now (they were made again)
+stop the suite instead of being counted as done, and so does an existing
+episode file whose ``.json`` says it was made with other settings than its
+``prepare:`` command gives. ``jobs=N`` trains N runs side by side; beyond one
+machine, give each job one part of the grid with ``only=`` and a Hydra launcher:
 ``python -m rl.suite -m suite=obsnav_small only=rgbd/0,rgbd/1,rgbd/2 hydra/launcher=joblib``.
 """
 
