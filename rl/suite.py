@@ -129,7 +129,10 @@ def _episode_settings_differ(path: str, overrides: list) -> list[str]:
 
     from rl.tasks import GenerationConfig
 
-    made = json.loads(Path(path).with_suffix(".json").read_text())
+    meta = Path(path).with_suffix(".json")
+    if not meta.exists():  # not an rl.episodes file as it writes them: loading it will say so
+        return []
+    made = json.loads(meta.read_text())
     wanted = {f"generation.{k}": v for k, v in asdict(GenerationConfig()).items()}
     for override in OverridesParser.create().parse_overrides(list(map(str, overrides))):
         wanted[override.key_or_group] = override.value()
