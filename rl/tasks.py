@@ -302,7 +302,7 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     obj = world.objects[0]
     obj_cell = grid.nearest_free_cell(pose[0], pose[1])
     if cfg.target_pushes:
-        return _objplace_by_pushes(world, scene, seed, index, cfg, rng, agent, obj_cell)
+        return _objplace_by_pushes(world, spec, seed, index, cfg, rng, agent, obj_cell)
     free = np.argwhere(grid.free(with_movables=True))
     centres = (free + 0.5) * grid.cell
     distance = np.linalg.norm(centres - pose[:2], axis=1)
@@ -317,9 +317,7 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     if not _spawn_distractors(world, rng, obj.category, obj_xy, target, split_variants(spec.split), cfg):
         return None
     poses = world.object_poses()
-    objects = tuple(
-        (o.category, o.spec.variant, float(p[0]), float(p[1]), float(pb_yaw(p))) for o, p in zip(world.objects, poses)
-    )
+    objects = _object_entries(world, poses)
     return EpisodeSpec(
         "objplace",
         episode_id("objplace", scene, index),
@@ -334,7 +332,7 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
     )
 
 
-def _objplace_by_pushes(world: World, scene, seed, index, cfg: GenerationConfig, rng, agent, obj_cell):
+def _objplace_by_pushes(world: World, spec, seed, index, cfg: GenerationConfig, rng, agent, obj_cell):
     """ObjPlace with a target that ``cfg.target_pushes`` pushes reach: the agent turns (on its start
     cell) to face the object, the distractors go anywhere, and the episode is rebuilt as every reset
     rebuilds it before the pushes are simulated, so the same pushes in the env land the object where
@@ -347,20 +345,16 @@ def _objplace_by_pushes(world: World, scene, seed, index, cfg: GenerationConfig,
             break
     else:
         return None
-    if not _spawn_distractors(
-        world, rng, world.objects[0].category, None, None, split_variants(scene_spec(scene).split), cfg
-    ):
+    if not _spawn_distractors(world, rng, world.objects[0].category, None, None, split_variants(spec.split), cfg):
         return None
     poses = world.object_poses()
-    objects = tuple(
-        (o.category, o.spec.variant, float(p[0]), float(p[1]), float(pb_yaw(p))) for o, p in zip(world.objects, poses)
-    )
+    objects = _object_entries(world, poses)
     start_xy = poses[0][:2].copy()
     draft = EpisodeSpec(
         "objplace",
-        episode_id("objplace", scene, index),
-        scene,
-        scene_spec(scene).split,
+        episode_id("objplace", spec.name, index),
+        spec.name,
+        spec.split,
         seed,
         (agent.x, agent.y, agent.yaw),
         (float("nan"), float("nan")),
@@ -439,6 +433,13 @@ def _spawn_distractors(world: World, rng, category: str, obj_xy, target, variant
             world.remove_last_object()
             return False
     return True
+
+
+def _object_entries(world: World, poses: np.ndarray) -> tuple:
+    """EpisodeSpec.objects for the world's objects at ``poses``: (category, variant, x, y, yaw) each."""
+    return tuple(
+        (o.category, o.spec.variant, float(p[0]), float(p[1]), float(pb_yaw(p))) for o, p in zip(world.objects, poses)
+    )
 
 
 def pb_yaw(pose: np.ndarray) -> float:
