@@ -55,6 +55,7 @@ Registered with gymnasium when ``rl`` is imported: ``pushnav/ObsNav-v0`` and
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -131,6 +132,9 @@ class InteractiveNavEnv(gym.Env):
         self._next = 0
         self.spec_now: EpisodeSpec | None = None
         self.tracker: EpisodeTracker | None = None
+        self._episode_index = -1  # of spec_now in episodes
+        self._actions: list[int] = []  # taken since the last reset: what rebuilds the physics state
+        self._last_obs: dict | None = None
 
     # --------------------------------------------------------------- API ----
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -144,6 +148,11 @@ class InteractiveNavEnv(gym.Env):
         else:
             index = int(self._order[self._next % len(self._order)])
             self._next += 1
+        obs = self._start_episode(index)
+        return obs, {"episode_id": self.spec_now.episode_id, "scene": self.spec_now.scene}
+
+    def _start_episode(self, index: int) -> dict:
+        self._episode_index, self._actions = index, []
         self.spec_now = self.episodes[index]
         try:
             load_episode(self.world, self.spec_now)
@@ -153,19 +162,54 @@ class InteractiveNavEnv(gym.Env):
                 "rl.episodes checked this can hold such episodes: regenerate them with `python -m rl.episodes`"
             ) from err
         self.tracker = EpisodeTracker(self.world, self.spec_now, self.rewards)
-        obs = self._observation()
-        return obs, {"episode_id": self.spec_now.episode_id, "scene": self.spec_now.scene}
+        self._last_obs = self._observation()
+        return self._last_obs
 
     def step(self, action):
         action = Action(int(action))
+        self._actions.append(int(action))
         result = self.world.step(action)
         reward, terminated, tracked = self.tracker.step(action, result)
         info = self._outcome(result) | tracked
         truncated = not terminated and self.tracker.steps >= self.max_steps
         if terminated or truncated:
             info["metrics"] = self.tracker.metrics()
-        obs = self._observation(result.object_visible)
+        obs = self._last_obs = self._observation(result.object_visible)
         return obs, float(reward), bool(terminated), bool(truncated), info
+
+    # ------------------------------------------------- exact resume ----
+    @property
+    def replay_state(self) -> dict:
+        """Everything this env's future depends on, small: the episode order, where it is in it, the
+        generator, the current episode and the actions taken since its reset. A physics state cannot
+        be saved and restored exactly (a reused scene changes Bullet's results), but a fresh build of
+        the episode replayed with those actions is the same state. ``obs_digest`` checks that."""
+        return {
+            "order": None if self._order is None else self._order.tolist(),
+            "next": self._next,
+            "np_random": self.np_random.bit_generator.state,
+            "episode": self._episode_index,
+            "actions": list(self._actions),
+            "obs_digest": observation_digest(self._last_obs),
+        }
+
+    @replay_state.setter
+    def replay_state(self, state: dict) -> None:
+        """Rebuild the state ``replay_state`` described (a vector env's ``set_attr`` sets one per env)."""
+        self._order = None if state["order"] is None else np.asarray(state["order"])
+        self._next = state["next"]
+        self.np_random.bit_generator.state = state["np_random"]
+        if state["episode"] < 0:
+            return
+        self._start_episode(state["episode"])
+        for action in state["actions"]:
+            self.step(action)
+        if observation_digest(self._last_obs) != state["obs_digest"]:
+            raise RuntimeError(
+                f"episode {self.spec_now.episode_id} replayed with its {len(state['actions'])} actions does not "
+                "give the observation it gave before: the physics is not deterministic here (another platform "
+                "or pybullet build than the one that wrote the checkpoint?)"
+            )
 
     def render(self):
         return self.world.observe().rgb.copy()
@@ -226,6 +270,15 @@ class InteractiveNavEnv(gym.Env):
             "camera_pose": w.camera_pose,
             "intrinsics": np.array([K.fx, K.fy, K.cx, K.cy]),
         }
+
+
+def observation_digest(obs: dict | None) -> str:
+    """A sha256 of an observation's arrays (key order fixed): equal digests, equal observations."""
+    h = hashlib.sha256()
+    for key in sorted(obs or {}):
+        value = np.ascontiguousarray(obs[key])
+        h.update(key.encode() + str(value.dtype).encode() + str(value.shape).encode() + value.tobytes())
+    return h.hexdigest()
 
 
 def _keypoint_input_space(resolution: int, max_objects: int) -> dict:

@@ -44,7 +44,7 @@ import torch.distributed as dist
 from cli import fail, hydra_command
 from nie_models import zoo
 from nie_models.policy import ActorCritic
-from rl import checkpoint
+from rl import checkpoint, resume_point
 from rl.config import check_train_config
 from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
@@ -72,6 +72,7 @@ class Run:
     start_update: int = 0
     global_step: int = 0
     resumed: bool = False
+    resume_point: dict | None = None  # rl.resume_point.capture's, from the checkpoint resumed
 
 
 def train(cfg: dict) -> Path:
@@ -83,6 +84,8 @@ def train(cfg: dict) -> Path:
     envs = make_envs(cfg, run.episodes, run.policy, run.device)
     carry = reset(envs, cfg["seed"] * 1000 + run.rank * 100, run.policy, run.device)
     log = open_log(run)
+    if run.resume_point is not None:  # the envs, the carry and every generator as the checkpoint left them
+        carry = resume_point.restore(run.resume_point, envs, log, run.device)
     last_save = time.monotonic()
     try:
         for upd in range(run.start_update, run.num_updates):
@@ -100,7 +103,7 @@ def train(cfg: dict) -> Path:
                     upd + 1, run.global_step, run.steps_per_update, timing, ended, stats | {"lr": lr, "reward": reward}
                 )
                 if checkpoint_due(run, upd, time.monotonic() - last_save):
-                    save_checkpoint(run, upd + 1)
+                    save_checkpoint(run, upd + 1, resume_point.capture(envs, carry, log))
                     last_save = time.monotonic()
     finally:  # also when stopped (Ctrl-C, an error): the rows and events logged so far reach the disk
         envs.close()
@@ -245,8 +248,9 @@ def restore(run: Run, ckpt: dict) -> None:
     load_state(path, run.policy, ckpt["policy"], run.cfg)
     load_state(path, run.optimizer, training["optimizer"], run.cfg)
     run.start_update, run.global_step, run.resumed = training["update"], training["global_step"], True
-    if run.rank == 0:  # the other ranks keep their own minibatch order
+    if run.rank == 0:  # the other ranks keep their own minibatch order, and start their envs afresh
         run.rng.bit_generator.state = training["rng"]
+        run.resume_point = training.get("resume_point")
     done = " (all of them: nothing left to train)" if run.start_update == run.num_updates else ""
     print(f"resumed {run.out} at update {run.start_update}/{run.num_updates}{done}")
 
@@ -260,12 +264,13 @@ def load_state(path: Path, module, state: dict, cfg: dict) -> None:
         raise ValueError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
 
 
-def save_checkpoint(run: Run, update_index: int) -> None:
+def save_checkpoint(run: Run, update_index: int, point: dict) -> None:
     training = {
         "optimizer": run.optimizer.state_dict(),
         "update": update_index,
         "global_step": run.global_step,
         "rng": run.rng.bit_generator.state,
+        "resume_point": point,
     }
     checkpoint.save(run.out / "checkpoint.pt", run.policy, run.cfg, training)
 
