@@ -182,6 +182,7 @@ def nie_loss(
     action: torch.Tensor,
     pushed_category: torch.Tensor,
     valid: torch.Tensor | None = None,
+    average: str = "slot",
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """L1 on the executed action's prediction, over the objects it concerns.
 
@@ -191,6 +192,10 @@ def nie_loss(
     that cross an episode boundary (excluded). Returns (mean absolute error
     per coordinate, number of counted slots). Gradients reach only the
     executed action's outputs for the counted slots.
+
+    ``average``: ``slot`` divides by the counted slots of the whole batch; ``transition`` (the paper's
+    code) takes each transition's mean over its counted slots, then the mean over transitions, those
+    with no counted slot counting 0.
     """
     b = predicted.shape[0]
     chosen = predicted[torch.arange(b, device=predicted.device), :, action]  # B,C,K,3
@@ -202,5 +207,8 @@ def nie_loss(
         counted &= valid.bool()[:, None]
     n = counted.sum()
     err = (chosen - target).abs().sum(dim=(2, 3))  # B,C summed over keypoints and xyz
+    if average == "transition":
+        per = (err * counted).sum(dim=1) / counted.sum(dim=1).clamp(min=1)
+        return per.mean() / (NUM_KEYPOINTS * 3), n
     loss = (err * counted).sum() / (n.clamp(min=1) * NUM_KEYPOINTS * 3)
     return loss, n

@@ -48,8 +48,18 @@ def load_policy(path: Path, device: torch.device | str = "cpu") -> tuple[ActorCr
     return policy.to(device).eval(), blob["config"]
 
 
-def policy_file(run: Path) -> Path:
-    """A run's final policy, or its latest checkpoint while it is still training."""
+def policy_file(run: Path, rung: int | None = None) -> Path:
+    """A run's final policy, or its latest checkpoint while it is still training; with ``rung``, the
+    policy rl.train kept at that many env steps (``eval_at``)."""
+    if rung is not None:
+        path = run / "rungs" / f"step{rung}.pt"
+        if not path.exists():
+            kept = sorted(int(p.stem[4:]) for p in (run / "rungs").glob("step*.pt") if p.stem[4:].isdigit())
+            raise FileNotFoundError(
+                f"rung={rung}: {run} kept no policy at {rung} steps (kept: {kept or 'none'}); "
+                f"train it with eval_at=[{rung}]"
+            )
+        return path
     for name in FILES:
         if (run / name).exists():
             return run / name

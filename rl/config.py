@@ -92,6 +92,9 @@ class TrainConfig:
     checkpoint_every_s: float = 60.0  # and at least this often in seconds (and after the first update)
     resume: bool = True  # continue from out/checkpoint.pt if it is there
     progress: bool = True
+    # env steps at which the policy is also kept, as out/rungs/step<N>.pt (the first update reaching N):
+    # the rungs of a budget ladder, each tested with `rl.eval run=out rung=N`
+    eval_at: list[int] = field(default_factory=list)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
 
@@ -109,6 +112,7 @@ class EvalConfig:
     count: int = 100  # at most this many episodes (in file order)
     videos: int = 3  # mp4s of the first episodes: agent view beside the top-down trajectory
     greedy: bool = False  # true: argmax actions; false: sample (seeded)
+    rung: int | None = None  # test the policy rl.train kept at this many env steps (eval_at), not the final one
     seed: int = 0
     max_episode_steps: int = 500
     device: str = "cpu"  # cpu | cuda | cuda:N
@@ -155,6 +159,9 @@ class SuiteSpec:
     segmenter: str = "checkpoints/seg/segmenter.pt"  # the segmenter those evaluations use
     # files the runs need, and the commands (argument lists after `python -m`) that make a missing one
     prepare: dict[str, list[list[str]]] = field(default_factory=dict)
+    # env steps at which each run is also tested (rl.train's eval_at; the final policy is always tested):
+    # the record holds every rung, rl.report a sample-efficiency curve
+    eval_at: list[int] = field(default_factory=list)
     # also test the uniform random policy (no training) on the same episodes with each seed, recorded
     # as method "random": the floor a learned policy must clear (its rows: "vs Random policy")
     random_baseline: bool = False
@@ -223,6 +230,9 @@ def check_train_config(cfg: dict) -> torch.device:
             raise ValueError(f"{key}={cfg[key]!r}; must be an integer >= 1")
     if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
         raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+    rungs = cfg.get("eval_at") or []
+    if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg["total_steps"] for r in rungs):
+        raise ValueError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg['total_steps']}")
     if not cfg["checkpoint_every_s"] > 0:
         raise ValueError(f"checkpoint_every_s={cfg['checkpoint_every_s']!r}; must be a number of seconds > 0")
     device = device_from(cfg["device"])

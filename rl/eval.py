@@ -174,7 +174,7 @@ def policy_to_evaluate(cfg: dict, device: torch.device) -> tuple[ActorCritic | R
         policy = RandomPolicy(task, cfg["resolution"], device)
         return policy, task, Path(cfg["out"] or f"runs/rl/{task}-random"), {}
     run = Path(cfg["run"])
-    policy, train_cfg = checkpoint.load_policy(checkpoint.policy_file(run), device)
+    policy, train_cfg = checkpoint.load_policy(checkpoint.policy_file(run, cfg["rung"]), device)
     return policy, train_cfg["task"]["name"], run, train_cfg["world"]
 
 
@@ -193,11 +193,14 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
     learned = cfg["segmentation"] == "learned"
     masks = LearnedMasks(cfg["segmenter"], env.world.config.actions.reach_m, device) if learned else None
-    videos = run / ("videos_learned_seg" if learned else "videos")
+    rung = f"_step{cfg['rung']}" if cfg["rung"] is not None else ""  # beside the final policy's files
+    videos = run / (("videos_learned_seg" if learned else "videos") + rung)
     result = evaluate(policy, env, cfg["count"], cfg["videos"], videos, cfg["greedy"], cfg["seed"], masks)
     result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run)}
     result |= {"segmentation": cfg["segmentation"]} | ({"segmenter": cfg["segmenter"]} if learned else {})
-    out = run / f"eval_{cfg['split']}{'_learned_seg' if learned else ''}.json"  # beside the ground-truth one
+    if cfg["rung"] is not None:
+        result["rung"] = cfg["rung"]
+    out = run / f"eval_{cfg['split']}{'_learned_seg' if learned else ''}{rung}.json"  # beside the ground-truth one
     write_json_atomic(out, result)  # a killed eval leaves no half file that looks whole
     return result, out
 

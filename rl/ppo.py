@@ -21,20 +21,47 @@ from nie_models.policy import ActorCritic
 from rl.rollout import Rollout
 
 
+ADVANTAGE_NORMS = ("minibatch", "rollout")
+NIE_AVERAGES = ("slot", "transition")
+
+
 @dataclass
 class PPOConfig:
-    """The paper's PPO hyperparameters (its 80 envs and 10M steps are rl.train settings)."""
+    """PPO's settings. The defaults are the recipe every record before ``ppo=paper`` was made with;
+    ``ppo=paper`` (conf/ppo/paper.yaml) sets the paper's public code where it differs, each departure
+    a setting of its own. The paper's 80 envs and 10M steps are rl.train settings."""
 
     rollout: int = 30
     epochs: int = 3
-    num_minibatches: int = 2  # groups of envs; sequences stay whole
+    num_minibatches: int = 2  # groups of envs; sequences stay whole (paper: 1 of 80 envs)
     clip: float = 0.1
     value_coef: float = 0.5
     entropy_coef: float = 0.01
-    lr: float = 3e-4  # decays linearly to 0
+    lr: float = 3e-4  # decays linearly to 0 over lr_horizon
+    # env steps over which lr decays to 0; null: the run's own total_steps (paper: 10M, so at CPU
+    # budgets nearly constant, and the first updates of a long run are a short run's)
+    lr_horizon: int | None = None
+    adam_eps: float = 1e-5  # paper: 1e-8
+    advantage_norm: str = "minibatch"  # minibatch | rollout (paper: over the whole rollout)
+    value_clip: float | None = None  # clip the value change per update to +-this (paper: 0.1); null: none
+    # L_NIE's average: slot (over the counted object slots of the minibatch) | transition (paper: each
+    # transition's mean over its slots, transitions without an observed object counting 0)
+    nie_average: str = "slot"
     gamma: float = 0.99
     gae_lambda: float = 0.95
     max_grad_norm: float = 0.5
+
+    def __post_init__(self):
+        if self.advantage_norm not in ADVANTAGE_NORMS:
+            raise ValueError(f"ppo.advantage_norm={self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}")
+        if self.nie_average not in NIE_AVERAGES:
+            raise ValueError(f"ppo.nie_average={self.nie_average!r}; valid: {', '.join(NIE_AVERAGES)}")
+        if self.lr_horizon is not None and self.lr_horizon < 1:
+            raise ValueError(f"ppo.lr_horizon={self.lr_horizon!r}; must be a number of env steps >= 1, or null")
+        if self.value_clip is not None and not self.value_clip > 0:
+            raise ValueError(f"ppo.value_clip={self.value_clip!r}; must be > 0, or null for no clipping")
+        if not self.adam_eps > 0:
+            raise ValueError(f"ppo.adam_eps={self.adam_eps!r}; must be > 0")
 
 
 def gae(
@@ -67,7 +94,9 @@ def gae(
 
 
 def advantages(rollout: Rollout, cfg: PPOConfig) -> None:
-    """GAE over a collected rollout: sets ``rollout.adv`` and ``rollout.returns``."""
+    """GAE over a collected rollout: sets ``rollout.adv`` and ``rollout.returns`` (and, with
+    ``advantage_norm=rollout``, normalises the advantages over the whole rollout; the returns are
+    computed before, from the raw ones)."""
     rollout.adv, rollout.returns = gae(
         rollout.rewards,
         rollout.values,
@@ -77,6 +106,12 @@ def advantages(rollout: Rollout, cfg: PPOConfig) -> None:
         cfg.gamma,
         cfg.gae_lambda,
     )
+    if cfg.advantage_norm == "rollout":
+        rollout.adv = normalised(rollout.adv)
+
+
+def normalised(adv: torch.Tensor) -> torch.Tensor:
+    return (adv - adv.mean()) / (adv.std() + 1e-8)
 
 
 def minibatch(rollout: Rollout, envs: torch.Tensor) -> dict:
@@ -93,6 +128,7 @@ def minibatch(rollout: Rollout, envs: torch.Tensor) -> dict:
         "logprobs": flat(rollout.logprobs),
         "adv": flat(rollout.adv),
         "returns": flat(rollout.returns),
+        "values": flat(rollout.values),
         "nie_features": None if rollout.nie_features is None else flat(rollout.nie_features),
     }
     if rollout.nie_target is not None:
@@ -106,17 +142,21 @@ def losses(model: ActorCritic, mb: dict, cfg: PPOConfig) -> dict:
     dist_ = Categorical(logits=logits)
     logprob = dist_.log_prob(mb["actions"])
     ratio = (logprob - mb["logprobs"]).exp()
-    adv = mb["adv"]
-    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    adv = normalised(mb["adv"]) if cfg.advantage_norm == "minibatch" else mb["adv"]
     policy = torch.max(-adv * ratio, -adv * ratio.clamp(1 - cfg.clip, 1 + cfg.clip)).mean()
-    value = 0.5 * (values - mb["returns"]).pow(2).mean()
+    value = value_loss(values, mb["values"], mb["returns"], cfg.value_clip)
     entropy = dist_.entropy().mean()
     out = {"policy": policy, "value": value, "entropy": entropy}
     total = policy + cfg.value_coef * value - cfg.entropy_coef * entropy
     alpha = model.config.nie_alpha
     if model.learns_nie and "nie_predicted" in aux and "nie_target" in mb:
         l_nie, _ = nie_loss(
-            aux["nie_predicted"], mb["nie_target"], mb["obs"]["keypoint_mask"], mb["actions"], mb["nie_pushed"]
+            aux["nie_predicted"],
+            mb["nie_target"],
+            mb["obs"]["keypoint_mask"],
+            mb["actions"],
+            mb["nie_pushed"],
+            average=cfg.nie_average,
         )
         out["nie"] = l_nie
         total = total + alpha * l_nie
@@ -128,6 +168,16 @@ def losses(model: ActorCritic, mb: dict, cfg: PPOConfig) -> dict:
         out["clipfrac"] = ((ratio - 1).abs() > cfg.clip).float().mean()
         out["approx_kl"] = ((ratio - 1) - (ratio.log())).mean()
     return out
+
+
+def value_loss(values, old_values, returns, clip: float | None) -> torch.Tensor:
+    """0.5 * squared error; with ``clip``, the larger of it and that of the value moved at most ``clip``
+    from the rollout's (PPO's clipped value loss, as the paper's code has it)."""
+    loss = (values - returns).pow(2)
+    if clip is not None:
+        clipped = old_values + (values - old_values).clamp(-clip, clip)
+        loss = torch.max(loss, (clipped - returns).pow(2))
+    return 0.5 * loss.mean()
 
 
 def autocast(device: torch.device, amp: str):

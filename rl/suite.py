@@ -76,10 +76,24 @@ def run_folder(cfg: dict, method: str, seed: int) -> Path:
     return Path(cfg["runs"]) / cfg["suite"]["name"] / method / f"seed{seed}"
 
 
-def prepare(suite: dict, dry_run: bool) -> None:
-    """Make each missing input the suite needs, with the commands it lists for it. An episode file
-    that exists must have been made with the settings its command gives (its ``.json`` says)."""
+def needed_inputs(suite: dict, runs: list[tuple[str, int]]) -> list[str]:
+    """The ``prepare:`` paths that the settings of these runs name (``episodes=``, ``nie.checkpoint=``,
+    the segmenter of a learned_seg method): ``only=rgbd`` builds no engine it does not use."""
+    values = {str(a).partition("=")[2] for a in [*suite["train"], *suite["eval"]]}
+    for method, _ in runs:
+        values |= {str(a).partition("=")[2] for a in suite["methods"].get(method, [])}
+        values |= {suite["segmenter"]} if method in suite["learned_seg"] else set()
+    return [path for path in suite["prepare"] if path in values]
+
+
+def prepare(suite: dict, dry_run: bool, runs: list[tuple[str, int]] | None = None) -> None:
+    """Make each missing input the suite's ``runs`` (default: all) need, with the commands it lists for
+    it. An episode file that exists must have been made with the settings its command gives (its
+    ``.json`` says)."""
+    needed = needed_inputs(suite, plan(suite, None) if runs is None else runs)
     for path, commands in suite["prepare"].items():
+        if path not in needed:
+            continue
         if Path(path).exists():
             for args in commands:
                 if args and args[0] == "rl.episodes" and (differ := _episode_settings_differ(path, args[1:])):
@@ -148,6 +162,7 @@ def _episode_settings_differ(path: str, overrides: list) -> list[str]:
 def run_one(cfg: dict, method: str, seed: int) -> Path:
     """Train, evaluate and record one run (resuming a killed one); returns its record."""
     suite, folder, record = cfg["suite"], run_folder(cfg, method, seed), record_path(cfg, method, seed)
+    rungs = suite.get("eval_at") or []
     if method == RANDOM:  # nothing to train: the same test episodes, the policy's draws seeded by `seed`
         train = None
         evaluations = [
@@ -155,10 +170,12 @@ def run_one(cfg: dict, method: str, seed: int) -> Path:
         ]
     else:
         train = ["rl.train", f"task={suite['task']}", *suite["train"], *suite["methods"][method]]
-        train += [f"seed={seed}", f"out={folder}"]
+        train += [f"seed={seed}", f"out={folder}"] + ([f"eval_at=[{','.join(map(str, rungs))}]"] if rungs else [])
         evaluations = [["rl.eval", f"run={folder}", *suite["eval"], f"seed={seed}"]]
     if method in suite["learned_seg"]:  # the same episodes and seed, the segmenter's masks for the simulator's
         evaluations.append([*evaluations[0], "segmentation=learned", f"segmenter={suite['segmenter']}"])
+    # the rungs: the policies kept on the way, on the same episodes (the random policy has one, untrained)
+    evaluations += [[*evaluations[0], f"rung={r}"] for r in rungs if train is not None]
     if cfg["dry_run"]:
         print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args is not None))
         return record
@@ -200,7 +217,33 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},
         "episodes": evaluation["episodes"],
         **learned,
+        **rung_results(cfg, method, folder),
     }
+
+
+def rung_results(cfg: dict, method: str, folder: Path) -> dict:
+    """``{"rungs": [...]}``: each eval_at rung's test (the step its policy was kept at, overall, per scene,
+    every episode) and the final policy's, in order of steps; {} for a suite without rungs."""
+    import torch
+
+    rungs = cfg["suite"].get("eval_at") or []
+    if not rungs or method == RANDOM:
+        return {}
+    out = []
+    for rung in rungs:
+        evaluation = json.loads((folder / f"eval_test_step{rung}.json").read_text())
+        kept = torch.load(folder / "rungs" / f"step{rung}.pt", map_location="cpu", weights_only=False)
+        out.append(_rung(rung, kept["training"]["global_step"], evaluation))
+    final = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
+    last = read_curve(folder / "metrics.csv")[-1]["global_step"]
+    evaluation = json.loads((folder / "eval_test.json").read_text())
+    if not any(r["global_step"] == int(last) for r in out):
+        out.append(_rung(final["config"]["total_steps"], int(last), evaluation))
+    return {"rungs": out}
+
+
+def _rung(rung: int, step: int, evaluation: dict) -> dict:
+    return {"rung": rung, "global_step": step, "test": evaluation["overall"], "episodes": evaluation["episodes"]}
 
 
 def read_curve(path: Path) -> list[dict]:
@@ -223,7 +266,7 @@ def run_suite(cfg: dict) -> list[Path]:
         )
     todo = [(m, s) for m, s in runs if not record_path(cfg, m, s).exists()]
     print(f"suite {suite['name']}: {len(runs)} runs, {len(runs) - len(todo)} recorded, {len(todo)} to run", flush=True)
-    prepare(suite, cfg["dry_run"])
+    prepare(suite, cfg["dry_run"], todo)
     done = [record_path(cfg, m, s) for m, s in runs if (m, s) not in todo]
     if not cfg["dry_run"] and (stale := stale_records(suite, done)):
         raise ValueError(

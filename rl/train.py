@@ -89,13 +89,14 @@ def train(cfg: dict) -> Path:
     last_save = time.monotonic()
     try:
         for upd in range(run.start_update, run.num_updates):
-            lr = anneal_lr(run.optimizer, run.ppo.lr, upd, run.num_updates)
+            lr = anneal_lr(run.optimizer, run.ppo, run.global_step, run.num_updates * run.steps_per_update)
             t0 = time.perf_counter()
             with env_threads(envs):
                 rollout, carry, ended, env_s = collect_rollout(run.policy, envs, carry, run.ppo.rollout)
             advantages(rollout, run.ppo)
             stats = update(run.policy, run.optimizer, rollout, run.ppo, run.rng, cfg["amp"])
             run.global_step += run.steps_per_update
+            save_rungs(run, run.global_step - run.steps_per_update)
             if log is not None:
                 reward = float(rollout.rewards.sum()) / rollout.N
                 timing = (time.perf_counter() - t0, env_s)
@@ -129,7 +130,7 @@ def setup(cfg: dict) -> Run:
     episodes = load_episodes(cfg["episodes"], cfg["task"]["name"])
     policy = make_policy(cfg).to(device)
     params = [p for p in policy.parameters() if p.requires_grad]
-    optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=1e-5, fused=True)  # fused: 5x faster steps on CPU
+    optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps, fused=True)  # fused: 5x faster steps on CPU
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
     if ckpt is not None:
         restore(run, ckpt)
@@ -187,9 +188,11 @@ def open_log(run: Run) -> RunLog | None:
     return RunLog(run.out, resumed_at, run.global_step, total, run_name(run.cfg), run.cfg["progress"])
 
 
-def anneal_lr(optimizer: torch.optim.Optimizer, lr: float, upd: int, num_updates: int) -> float:
-    """The learning rate decays linearly to 0 over the run."""
-    lr = lr * (1.0 - upd / num_updates)
+def anneal_lr(optimizer: torch.optim.Optimizer, ppo: PPOConfig, steps_done: int, run_steps: int) -> float:
+    """The learning rate decays linearly to 0 over ``ppo.lr_horizon`` env steps (over the run's own
+    length where that is null): with a fixed horizon a long run's first updates are a short run's."""
+    horizon = ppo.lr_horizon or run_steps
+    lr = ppo.lr * max(0.0, 1.0 - steps_done / horizon)
     for group in optimizer.param_groups:
         group["lr"] = lr
     return lr
@@ -262,6 +265,17 @@ def load_state(path: Path, module, state: dict, cfg: dict) -> None:
     except (RuntimeError, ValueError) as err:
         first = str(err).strip().splitlines()[0]
         raise ValueError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
+
+
+def rung_file(out: Path, rung: int) -> Path:
+    return out / "rungs" / f"step{rung}.pt"
+
+
+def save_rungs(run: Run, steps_before: int) -> None:
+    """Keep the policy for each ``eval_at`` rung this update reached (rank 0), with the step it was at."""
+    for rung in run.cfg["eval_at"] or []:
+        if run.rank == 0 and steps_before < rung <= run.global_step:
+            checkpoint.save(rung_file(run.out, rung), run.policy, run.cfg, {"global_step": run.global_step})
 
 
 def save_checkpoint(run: Run, update_index: int, point: dict) -> None:
