@@ -20,7 +20,6 @@ from nie_models.nie import nie_loss
 from nie_models.policy import ActorCritic
 from rl.rollout import Rollout
 
-
 ADVANTAGE_NORMS = ("minibatch", "rollout")
 NIE_AVERAGES = ("slot", "transition")
 

@@ -34,7 +34,11 @@ def capture(envs: gym.vector.VectorEnv, carry: Carry, log) -> dict:
             "starts": carry.starts.cpu(),
         },
         "recent": list(log.recent) if log is not None else [],
-        "random": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
+        "random": {
+            "torch": torch.get_rng_state(),
+            "numpy": np.random.get_state(),  # noqa: NPY002 (the legacy global: whatever draws from it)
+            "python": random.getstate(),
+        },
     }
 
 
@@ -48,7 +52,7 @@ def restore(point: dict, envs: gym.vector.VectorEnv, log, device: torch.device) 
         log.recent = list(point["recent"])
     rand = point["random"]
     torch.set_rng_state(rand["torch"])
-    np.random.set_state(rand["numpy"])
+    np.random.set_state(rand["numpy"])  # noqa: NPY002
     random.setstate(rand["python"])
     c = point["carry"]
     obs = {k: v.to(device) for k, v in c["obs"].items()}

@@ -13,6 +13,7 @@ import time
 
 import pytest
 import torch
+from conftest import RL_RES
 from omegaconf import OmegaConf
 
 import rl.checkpoint
@@ -21,7 +22,6 @@ import rl.train
 from cli import compose
 from rl.env import InteractiveNavEnv
 from rl.train import train
-from conftest import RL_RES
 
 TIMINGS = ("steps_per_s", "env_s", "learner_s")  # wall-clock: the only columns a rerun may change
 
@@ -122,7 +122,9 @@ def reference(episodes_file, tmp_path_factory):
 
 @pytest.mark.parametrize("stop", list(STOPS))
 @pytest.mark.parametrize("method", ["ppo", "joint-nie"])
-def test_a_run_stopped_anywhere_resumes_to_the_same_weights(tmp_path, episodes_file, reference, monkeypatch, method, stop):
+def test_a_run_stopped_anywhere_resumes_to_the_same_weights(
+    tmp_path, episodes_file, reference, monkeypatch, method, stop
+):
     extra = ["+nie=scratch"] if method == "joint-nie" else []
     cfg = config(*args(episodes_file, tmp_path / "run", "vector=sync", *extra))
     STOPS[stop](monkeypatch)
