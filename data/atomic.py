@@ -119,11 +119,45 @@ def try_lock(path: str | Path, wait: bool = False):
         if _same_file(fd, path):
             break
         os.close(fd)  # its holder removed it after we opened it
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())  # who holds it, for the error a second process gets
     try:
         yield True
     finally:
         path.unlink(missing_ok=True)
         os.close(fd)
+
+
+class FolderInUse(OSError):
+    """Another live process owns the folder (its lock file says which)."""
+
+
+LOCK_NAME = ".lock"
+
+
+@contextlib.contextmanager
+def own_folder(folder: str | Path, setting: str = "out"):
+    """Hold ``folder``'s lock for a whole command (one writer per run folder), and remove the stale
+    temporaries of dead writers in it; a second process gets ``FolderInUse`` naming the holder's pid.
+    The lock is the kernel's flock: it goes with its holder, killed or not, and the next one takes it."""
+    folder = Path(folder)
+    with try_lock(folder / LOCK_NAME) as held:
+        if not held:
+            raise FolderInUse(
+                f"{setting}={folder} is in use by pid {lock_holder(folder / LOCK_NAME) or '?'}: wait for it to "
+                f"finish, stop it, or use another {setting}="
+            )
+        remove_stale_temporaries(folder)
+        yield folder
+
+
+def lock_holder(path: Path) -> int | None:
+    """The pid written in a lock file, if any."""
+    try:
+        text = Path(path).read_text().strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
 
 
 def _same_file(fd: int, path: Path) -> bool:

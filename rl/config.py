@@ -95,6 +95,9 @@ class TrainConfig:
     # env steps at which the policy is also kept, as out/rungs/step<N>.pt (the first update reaching N):
     # the rungs of a budget ladder, each tested with `rl.eval run=out rung=N`
     eval_at: list[int] = field(default_factory=list)
+    # updates between gradient diagnostics in metrics.csv (each term's gradient on the encoder and the
+    # engine, their cosine, Adam's eps share): two extra backward passes on one minibatch; 0: never
+    diagnostics_every: int = 10
     ppo: PPOConfig = field(default_factory=PPOConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
 
@@ -110,6 +113,7 @@ class EvalConfig:
     split: str = "test"  # the test split by default (never val in its place)
     episodes: str | None = None  # default episodes/<task>/<split>.jsonl
     count: int = 100  # at most this many episodes (in file order)
+    batch: int = 8  # episodes in flight, one policy forward for all (outcomes do not depend on it)
     videos: int = 3  # mp4s of the first episodes: agent view beside the top-down trajectory
     greedy: bool = False  # true: argmax actions; false: sample (seeded)
     rung: int | None = None  # test the policy rl.train kept at this many env steps (eval_at), not the final one
@@ -230,6 +234,8 @@ def check_train_config(cfg: dict) -> torch.device:
             raise ValueError(f"{key}={cfg[key]!r}; must be an integer >= 1")
     if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
         raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+    if cfg["diagnostics_every"] < 0:
+        raise ValueError(f"diagnostics_every={cfg['diagnostics_every']!r}; must be updates >= 1, or 0 for never")
     rungs = cfg.get("eval_at") or []
     if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg["total_steps"] for r in rungs):
         raise ValueError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg['total_steps']}")

@@ -2,7 +2,9 @@
 
 Runs the policy (``policy.pt``, or ``checkpoint.pt`` while the run is still
 training: one format, rl.checkpoint) on the split's episodes (test by
-default, never val in its place), one at a time, on ``device``, and writes ``DIR/eval_<split>.json`` (overall and per
+default, never val in its place), ``batch`` episodes in flight with one
+forward for all of them (each episode's action draws from its own generator,
+so its outcome does not depend on its batch), on ``device``, and writes ``DIR/eval_<split>.json`` (overall and per
 scene) and ``DIR/videos/<episode>.mp4`` (H.264) for the first few: the agent's view
 beside a top-down map with its trajectory, the target and the objects.
 """
@@ -10,13 +12,13 @@ beside a top-down map with its trajectory, the target and the objects.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import av
 import cv2
 import numpy as np
 import torch
-from torch.distributions import Categorical
 
 from cli import hydra_command
 from data.atomic import atomic_path, write_json_atomic
@@ -47,7 +49,7 @@ class RandomPolicy:
         return torch.zeros(1, batch, 1, device=self.device)
 
     def __call__(self, obs, state, starts):
-        return torch.zeros(1, len(Action), device=self.device), None, state, {}
+        return torch.zeros(starts.shape[1], len(Action), device=self.device), None, state, {}
 
 
 def _frame(env: InteractiveNavEnv, obs: dict, trail: list, size: int = 320) -> np.ndarray:
@@ -85,10 +87,27 @@ def _write_video(path: Path, frames: list[np.ndarray], fps: int = 4) -> None:
             container.mux(stream.encode())  # flush the encoder
 
 
+@dataclass
+class _Episode:
+    """One episode in flight in a slot of the batch."""
+
+    index: int  # in the episode list: where its result goes, and its generator's seed
+    obs: dict
+    generator: torch.Generator  # its own action draws: its outcome does not depend on its batch
+    frames: list | None  # video frames, for the first few episodes
+    trail: list = field(default_factory=list)
+
+
+def episode_generator(seed: int, index: int, device: torch.device) -> torch.Generator:
+    """The generator of episode ``index``'s action draws, seeded by (seed, index)."""
+    entropy = int(np.random.SeedSequence([seed, index]).generate_state(1, np.uint64)[0] >> 1)
+    return torch.Generator(device=device).manual_seed(entropy)
+
+
 @torch.no_grad()
 def evaluate(
     policy: ActorCritic | RandomPolicy,
-    env: InteractiveNavEnv,
+    envs: list[InteractiveNavEnv],
     count: int,
     videos: int = 0,
     video_dir: Path | None = None,
@@ -96,34 +115,64 @@ def evaluate(
     seed: int = 0,
     masks: LearnedMasks | None = None,
 ) -> dict:
-    """Run ``count`` episodes; returns {'overall': means, 'per_scene': ..., 'episodes': [...]}.
+    """Run the first ``count`` episodes of the envs' (common) list, ``len(envs)`` in flight at once,
+    one policy forward (and one segmenter forward) for all of them per step; returns
+    {'overall': means, 'per_scene': ..., 'episodes': [...]} in episode order.
 
+    Each episode draws its actions from its own generator (:func:`episode_generator`), so its outcome
+    does not depend on which episodes share its batch, up to the float rounding of another batch shape.
     ``masks``: the learned segmenter that replaces the simulator's masks in what the policy sees.
     """
-    torch.manual_seed(seed)
     device = policy.initial_state(1).device
-    results = []
-    for k in range(min(count, len(env.episodes))):
-        obs, _ = env.reset(seed=seed + k, options={"episode": k})
-        state, start = policy.initial_state(1), torch.ones(1, device=device)
-        frames, trail = [], []
-        while True:
-            a = env.world.agent_pose
-            trail.append((a.x, a.y))
-            if k < videos:
-                frames.append(_frame(env, obs, trail))
-            seen = masks(obs, env.world.intrinsics, env.world.camera_pose) if masks else obs
-            batch = observe({key: np.asarray(v)[None] for key, v in seen.items()}, device, policy.nie is not None)
-            logits, _, state, _ = policy(batch, state, start[None])
-            start = torch.zeros(1, device=device)
-            action = int(logits.argmax(-1)) if greedy else int(Categorical(logits=logits).sample())
-            obs, _, term, trunc, info = env.step(action)
+    total = min(count, len(envs[0].episodes))
+    results: list[dict | None] = [None] * total
+    slots: list[_Episode | None] = [None] * len(envs)
+    state = policy.initial_state(len(envs))
+    starts = torch.ones(len(envs), device=device)
+    queue = iter(range(total))
+
+    def start(i: int) -> None:
+        k = next(queue, None)
+        slots[i] = None
+        if k is not None:
+            obs, _ = envs[i].reset(seed=seed + k, options={"episode": k})
+            slots[i] = _Episode(k, obs, episode_generator(seed, k, device), [] if k < videos else None)
+            starts[i] = 1.0
+
+    for i in range(len(envs)):
+        start(i)
+    while active := [i for i, slot in enumerate(slots) if slot is not None]:
+        for i in active:
+            a, slot = envs[i].world.agent_pose, slots[i]
+            slot.trail.append((a.x, a.y))
+            if slot.frames is not None:
+                slot.frames.append(_frame(envs[i], slot.obs, slot.trail))
+        seen = [slots[i].obs for i in active]
+        if masks is not None:
+            seen = masks.batch(
+                seen, [envs[i].world.intrinsics for i in active], [envs[i].world.camera_pose for i in active]
+            )
+        batch = observe(
+            {key: np.stack([np.asarray(o[key]) for o in seen]) for key in seen[0]}, device, policy.nie is not None
+        )
+        idx = torch.as_tensor(active, device=device)
+        logits, _, new_state, _ = policy(batch, state[:, idx], starts[idx][None])
+        if new_state is not None:
+            state[:, idx] = new_state
+        starts[idx] = 0.0
+        for j, i in enumerate(active):
+            slot = slots[i]
+            if greedy:
+                action = int(logits[j].argmax())
+            else:
+                action = int(torch.multinomial(torch.softmax(logits[j].float(), -1), 1, generator=slot.generator))
+            slot.obs, _, term, trunc, info = envs[i].step(action)
             if term or trunc:
-                results.append(info["metrics"])
-                break
-        if k < videos and video_dir is not None:
-            frames.append(_frame(env, obs, trail))
-            _write_video(video_dir / f"{env.spec_now.episode_id}.mp4", frames)
+                results[slot.index] = info["metrics"]
+                if slot.frames is not None and video_dir is not None:
+                    slot.frames.append(_frame(envs[i], slot.obs, slot.trail))
+                    _write_video(video_dir / f"{envs[i].spec_now.episode_id}.mp4", slot.frames)
+                start(i)
     return summarise(results)
 
 
@@ -155,6 +204,9 @@ def check_config(cfg: dict) -> None:
         raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
     if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
         raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+    for key in ("count", "batch"):
+        if cfg[key] < 1:
+            raise ValueError(f"{key}={cfg[key]!r}; must be an integer >= 1 (episodes)")
     if cfg["segmentation"] not in MODES:
         raise ValueError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
     if cfg["segmentation"] == "learned" and not Path(cfg["segmenter"]).exists():
@@ -189,14 +241,21 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
     episodes = load_episodes(path, task)
     world = world | {"camera": world.get("camera", {}) | {"resolution": policy.config.resolution}}
     needs = zoo.needs(policy.config)
-    env = InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **needs)
+    n = min(cfg["batch"], cfg["count"], len(episodes))
+    envs = [
+        InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **needs) for _ in range(n)
+    ]
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
     learned = cfg["segmentation"] == "learned"
-    masks = LearnedMasks(cfg["segmenter"], env.world.config.actions.reach_m, device) if learned else None
+    masks = LearnedMasks(cfg["segmenter"], envs[0].world.config.actions.reach_m, device) if learned else None
     rung = f"_step{cfg['rung']}" if cfg["rung"] is not None else ""  # beside the final policy's files
     videos = run / (("videos_learned_seg" if learned else "videos") + rung)
-    result = evaluate(policy, env, cfg["count"], cfg["videos"], videos, cfg["greedy"], cfg["seed"], masks)
-    result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run)}
+    try:
+        result = evaluate(policy, envs, cfg["count"], cfg["videos"], videos, cfg["greedy"], cfg["seed"], masks)
+    finally:
+        for env in envs:
+            env.close()
+    result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run), "batch": n}
     result |= {"segmentation": cfg["segmentation"]} | ({"segmenter": cfg["segmenter"]} if learned else {})
     if cfg["rung"] is not None:
         result["rung"] = cfg["rung"]

@@ -36,9 +36,18 @@ class LearnedMasks:
     @torch.no_grad()
     def categories(self, obs: dict, intrinsics, camera_pose: np.ndarray) -> np.ndarray:
         """(H,W) int64: 0 background, k + 1 category k, for pixels within reach only."""
-        rgb = torch.from_numpy(np.ascontiguousarray(obs["rgb"].transpose(2, 0, 1)))[None].to(self.device)
-        depth = torch.from_numpy(np.ascontiguousarray(obs["depth"][..., 0]))[None, None].to(self.device)
-        cats = predict_categories(self.model, rgb, depth)[0].cpu().numpy()
+        return self.categories_batch([obs], [intrinsics], [camera_pose])[0]
+
+    @torch.no_grad()
+    def categories_batch(self, observations: list[dict], intrinsics: list, camera_poses: list) -> list[np.ndarray]:
+        """:meth:`categories` of several observations, with one segmenter forward for all."""
+        rgb = np.stack([o["rgb"].transpose(2, 0, 1) for o in observations])
+        depth = np.stack([o["depth"][..., 0] for o in observations])[:, None]
+        rgb, depth = torch.from_numpy(rgb).to(self.device), torch.from_numpy(depth).to(self.device)
+        cats = predict_categories(self.model, rgb, depth).cpu().numpy()
+        return [self._within_reach(c, o, k, p) for c, o, k, p in zip(cats, observations, intrinsics, camera_poses)]
+
+    def _within_reach(self, cats: np.ndarray, obs: dict, intrinsics, camera_pose: np.ndarray) -> np.ndarray:
         v, u = np.indices(cats.shape)
         points = backproject(u, v, obs["depth"][..., 0], intrinsics) @ camera_pose[:3, :3].T + camera_pose[:3, 3]
         horizontal = np.hypot(points[..., 0] - camera_pose[0, 3], points[..., 1] - camera_pose[1, 3])
@@ -46,7 +55,15 @@ class LearnedMasks:
 
     def __call__(self, obs: dict, intrinsics, camera_pose: np.ndarray) -> dict:
         """A copy of ``obs`` whose masks are learned; its ground-truth object keys are gone."""
-        cats = self.categories(obs, intrinsics, camera_pose)
+        return self.batch([obs], [intrinsics], [camera_pose])[0]
+
+    def batch(self, observations: list[dict], intrinsics: list, camera_poses: list) -> list[dict]:
+        """:meth:`__call__` of several observations, with one segmenter forward for all."""
+        cats = self.categories_batch(observations, intrinsics, camera_poses)
+        return [self._replace(o, c) for o, c in zip(observations, cats)]
+
+    @staticmethod
+    def _replace(obs: dict, cats: np.ndarray) -> dict:
         out = {k: v for k, v in obs.items() if k not in GROUND_TRUTH_KEYS}
         if "segmentation" in obs:
             out["segmentation"] = cats.astype(np.uint8)

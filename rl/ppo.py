@@ -193,16 +193,22 @@ def update(
     cfg: PPOConfig,
     rng: np.random.Generator,
     amp: str = "none",
+    diagnose: bool = False,
 ) -> dict:
-    """Epochs of minibatch updates over whole sequences; returns mean losses."""
+    """Epochs of minibatch updates over whole sequences; returns mean losses, the gradient norm before
+    the clip and the clip factor. ``diagnose``: also :func:`gradient_diagnostics` on the first
+    minibatch and :func:`adam_eps_share` after its step (neither changes what is learnt)."""
     n_mb = max(1, min(cfg.num_minibatches, rollout.N))
     stats: dict[str, list] = {}
     params = [p for p in model.parameters() if p.requires_grad]
     device = rollout.actions.device
+    diagnostics = {}
     for _ in range(cfg.epochs):
         for envs in np.array_split(rng.permutation(rollout.N), n_mb):
             with autocast(device, amp):  # forward only: backward runs in the dtypes the forward chose
                 out = losses(model, minibatch(rollout, torch.as_tensor(envs, device=device)), cfg)
+            if diagnose and not diagnostics:
+                diagnostics = gradient_diagnostics(model, out, cfg)
             optimizer.zero_grad()
             out["total"].backward()
             if dist.is_available() and dist.is_initialized():  # decentralised PPO: average gradients
@@ -210,9 +216,55 @@ def update(
                     if p.grad is not None:
                         dist.all_reduce(p.grad)
                         p.grad /= dist.get_world_size()
-            torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+            norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+            out["grad_norm"], out["clip_factor"] = norm, (cfg.max_grad_norm / (norm + 1e-6)).clamp(max=1.0)
             optimizer.step()
+            if diagnose and "adam_eps_share" not in diagnostics:
+                diagnostics["adam_eps_share"] = adam_eps_share(optimizer)
             for k, v in out.items():
                 stats.setdefault(k, []).append(v.detach())
     # one device-to-host copy per loss at the end, not a sync after every minibatch
-    return {k: float(torch.stack(v).double().mean()) for k, v in stats.items()}
+    return {k: float(torch.stack(v).double().mean()) for k, v in stats.items()} | diagnostics
+
+
+def gradient_diagnostics(model: ActorCritic, out: dict, cfg: PPOConfig) -> dict:
+    """How the PPO loss and alpha * L_NIE pull on the shared visual encoder and on the engine: each
+    term's gradient norm on each, and their cosine on the encoder. Computed apart from the update's
+    own backward (``autograd.grad``, graph kept), so the update's gradients are exactly as without."""
+    groups = {"encoder": [p for p in model.encoder.parameters() if p.requires_grad]}
+    if model.nie is not None:
+        groups["engine"] = [p for p in model.nie.parameters() if p.requires_grad]
+    terms = {"ppo": out["policy"] + cfg.value_coef * out["value"] - cfg.entropy_coef * out["entropy"]}
+    if "nie" in out:
+        terms["nie"] = model.config.nie_alpha * out["nie"]
+    flat_params = [p for group in groups.values() for p in group]
+    grads = {}
+    for name, term in terms.items():
+        got = torch.autograd.grad(term, flat_params, retain_graph=True, allow_unused=True)
+        got = [torch.zeros_like(p) if g is None else g for p, g in zip(flat_params, got)]
+        k = 0
+        for group, members in groups.items():
+            grads[name, group] = torch.cat([g.flatten() for g in got[k : k + len(members)]] or [torch.zeros(0)])
+            k += len(members)
+    result = {
+        f"{name}_grad_{group}": float(g.norm()) if g.numel() else float("nan") for (name, group), g in grads.items()
+    }
+    if "nie" in terms and grads["ppo", "encoder"].numel():
+        a, b = grads["ppo", "encoder"], grads["nie", "encoder"]
+        result["grad_cosine_encoder"] = float(torch.dot(a, b) / (a.norm() * b.norm() + 1e-12))
+    return result
+
+
+def adam_eps_share(optimizer: torch.optim.Optimizer) -> float:
+    """The share of parameters whose Adam step is dominated by eps: sqrt(v_hat) < eps."""
+    small = total = 0
+    for group in optimizer.param_groups:
+        beta2, eps = group["betas"][1], group["eps"]
+        for p in group["params"]:
+            state = optimizer.state.get(p)
+            if not state or "exp_avg_sq" not in state:
+                continue
+            v_hat = state["exp_avg_sq"] / (1 - beta2 ** float(state["step"]))
+            small += int((v_hat.sqrt() < eps).sum())
+            total += v_hat.numel()
+    return small / total if total else float("nan")

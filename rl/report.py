@@ -27,6 +27,7 @@ from rl.tasks import TASKS
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 
 def method_label(method: str) -> str:
@@ -109,13 +110,67 @@ def _plot(runs: dict[str, list[tuple]], out: Path, title: str) -> None:
                 ax.fill_between(grid, values.min(0), values.max(0), color=style["color"], alpha=0.15, lw=0)
     for ax, label in zip(axes, ("success rate (train, last 100 episodes)", "SPL (train)")):
         ax.set_xlabel("environment steps")
+        ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    save_figure(fig, out)
+
+
+def save_figure(fig, out: Path, dpi: int = 110) -> None:
+    """``fig`` as ``out`` (its suffix names the format), written atomically; the figure is closed."""
+    from data.atomic import atomic_path
+
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=Path(out).suffix.lstrip(".") or "png")
     plt.close(fig)
+
+
+DIAGNOSTIC_PANELS = (  # (title, columns, log scale)
+    ("gradient norm on the shared encoder", ("ppo_grad_encoder", "nie_grad_encoder"), True),
+    ("gradient norm on the engine", ("ppo_grad_engine", "nie_grad_engine"), True),
+    ("cosine(PPO, alpha L_NIE) on the encoder", ("grad_cosine_encoder",), False),
+    ("summed gradient: norm before the clip, clip factor", ("grad_norm", "clip_factor"), True),
+    ("share of Adam steps eps dominates", ("adam_eps_share",), False),
+    ("explained variance of the returns", ("explained_variance",), False),
+    ("transitions with an observed object", ("object_share",), False),
+    ("losses", ("nie_loss", "entropy", "value_loss"), True),
+)
+
+
+def plot_diagnostics(metrics_csv: Path, out: Path, title: str = "") -> None:
+    """The per-update training diagnostics of one run (rl.train's metrics.csv), a panel each; a
+    column the run has no values for (no engine, PPO alone) is left out of its panel."""
+    rows = list(csv.DictReader(open(metrics_csv)))
+    fig, axes = plt.subplots(2, 4, figsize=(16, 6.4))
+    for ax, (name, columns, log) in zip(axes.flat, DIAGNOSTIC_PANELS):
+        for column in columns:
+            points = [(int(r["global_step"]), float(r[column])) for r in rows if r.get(column) not in (None, "", "nan")]
+            if points:
+                ax.plot(*zip(*points), label=column, lw=1, marker="." if len(points) < 30 else None)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("environment steps", fontsize=8)
+        ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+        if log and ax.lines and all(min(line.get_ydata()) > 0 for line in ax.lines):
+            ax.set_yscale("log")
+        if ax.lines:
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "not in this run", ha="center", va="center", transform=ax.transAxes, fontsize=8)
+    fig.suptitle(f"{title}: training diagnostics per update" if title else "training diagnostics per update")
+    fig.tight_layout()
+    save_figure(fig, out)
+
+
+def _thousands(x, _pos=None) -> str:
+    """Tick labels that read at a glance: 10k, 1.5M."""
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:g}M"
+    return f"{x / 1e3:g}k" if abs(x) >= 1e3 else f"{x:g}"
 
 
 def gather(runs, split: str) -> dict:

@@ -32,7 +32,21 @@ METRICS_COLUMNS = [
     "entropy",
     "nie_loss",
     "cpca_loss",
+    # diagnostics (rl.ppo.update): every update
+    "grad_norm",  # of the summed gradient, before the clip
+    "clip_factor",  # what the clip multiplied it by (1: not clipped)
+    "explained_variance",  # of the returns by the rollout's values
+    "object_share",  # transitions whose observation holds an observed object (NIE models)
+    # and every diagnostics_every updates (blank between): each term's gradient norm on the shared
+    # encoder and on the engine, their cosine on the encoder, the share of Adam steps eps dominates
+    "ppo_grad_encoder",
+    "nie_grad_encoder",
+    "ppo_grad_engine",
+    "nie_grad_engine",
+    "grad_cosine_encoder",
+    "adam_eps_share",
 ]
+DIAGNOSTICS = METRICS_COLUMNS[METRICS_COLUMNS.index("grad_norm") :]
 RECENT_EPISODES = 100  # train SR, SPL, FDT are means over the last this many episodes
 
 
@@ -61,10 +75,13 @@ class RunLog:
         sps = steps / wall
         losses = [values["policy"], values["value"], values["entropy"], values.get("nie", ""), values.get("cpca", "")]
         row = [update, global_step, f"{sps:.1f}", f"{env_s:.3f}", f"{wall - env_s:.3f}", len(self.recent), sr, spl, fdt]
-        self.writer.writerow([*row, values["reward"], values["lr"], *losses])
+        diagnostics = [values.get(k, "") for k in DIAGNOSTICS]
+        self.writer.writerow([*row, values["reward"], values["lr"], *losses, *diagnostics])
         self.file.flush()
         for k, v in values.items():
-            if k not in ("lr", "reward"):
+            if k in DIAGNOSTICS:
+                self.tb.add_scalar(f"diagnostics/{k}", v, global_step)
+            elif k not in ("lr", "reward"):
                 self.tb.add_scalar(f"loss/{k}", v, global_step)
         self.tb.add_scalar("train/success", sr, global_step)
         self.tb.add_scalar("train/spl", spl, global_step)

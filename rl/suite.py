@@ -90,7 +90,7 @@ def prepare(suite: dict, dry_run: bool, runs: list[tuple[str, int]] | None = Non
     """Make each missing input the suite's ``runs`` (default: all) need, with the commands it lists for
     it. An episode file that exists must have been made with the settings its command gives (its
     ``.json`` says)."""
-    needed = needed_inputs(suite, plan(suite, None) if runs is None else runs)
+    needed = list(suite["prepare"]) if runs is None else needed_inputs(suite, runs)
     for path, commands in suite["prepare"].items():
         if path not in needed:
             continue

@@ -42,6 +42,7 @@ import torch
 import torch.distributed as dist
 
 from cli import fail, hydra_command
+from data.atomic import own_folder
 from nie_models import zoo
 from nie_models.policy import ActorCritic
 from rl import checkpoint, resume_point
@@ -77,6 +78,15 @@ class Run:
 
 def train(cfg: dict) -> Path:
     run = setup(cfg)  # everything in it only reads: a refused setting leaves out as it was
+    if run.rank != 0:
+        return _train(run)
+    with own_folder(run.out):  # one run per folder; a second gets "out=... is in use by pid N"
+        # set up again under the lock: the checkpoint may have moved on since (setup is seeded and cheap)
+        return _train(setup(cfg))
+
+
+def _train(run: Run) -> Path:
+    cfg = run.cfg
     run.out.mkdir(parents=True, exist_ok=True)
     if run.world_size > 1:  # every rank starts from rank 0's weights; only the seeds of sampling differ
         for tensor in run.policy.state_dict().values():
@@ -94,7 +104,9 @@ def train(cfg: dict) -> Path:
             with env_threads(envs):
                 rollout, carry, ended, env_s = collect_rollout(run.policy, envs, carry, run.ppo.rollout)
             advantages(rollout, run.ppo)
-            stats = update(run.policy, run.optimizer, rollout, run.ppo, run.rng, cfg["amp"])
+            diagnose = bool(cfg["diagnostics_every"]) and upd % cfg["diagnostics_every"] == 0
+            stats = update(run.policy, run.optimizer, rollout, run.ppo, run.rng, cfg["amp"], diagnose)
+            stats |= rollout_diagnostics(rollout)
             run.global_step += run.steps_per_update
             save_rungs(run, run.global_step - run.steps_per_update)
             if log is not None:
@@ -145,7 +157,8 @@ def init_distributed(device: torch.device) -> tuple[int, int, torch.device]:
     if device.type == "cuda":  # one GPU per rank: device=cuda means this node's LOCAL_RANK-th
         device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")) if device.index is None else device.index)
         torch.cuda.set_device(device)
-    dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    if not dist.is_initialized():  # setup runs twice on rank 0 (again under the folder's lock)
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
     return dist.get_rank(), world_size, device
 
 
@@ -267,6 +280,18 @@ def load_state(path: Path, module, state: dict, cfg: dict) -> None:
         raise ValueError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
 
 
+def rollout_diagnostics(rollout) -> dict:
+    """The value function's explained variance of the returns, and the share of transitions whose
+    observation holds an observed object (models with keypoints)."""
+    var = float(rollout.returns.var())
+    out = {
+        "explained_variance": 1.0 - float((rollout.returns - rollout.values).var()) / var if var > 0 else float("nan")
+    }
+    if "keypoint_mask" in rollout.obs:
+        out["object_share"] = float(rollout.obs["keypoint_mask"].bool().any(-1).float().mean())
+    return out
+
+
 def rung_file(out: Path, rung: int) -> Path:
     return out / "rungs" / f"step{rung}.pt"
 
@@ -294,10 +319,11 @@ def finish(run: Run) -> None:
     if run.world_size > 1:
         check_ranks_agree(run.policy)
     if run.rank == 0:
-        from rl.report import plot_training
+        from rl.report import plot_diagnostics, plot_training
 
         checkpoint.save(run.out / "policy.pt", run.policy, run.cfg)
         plot_training(run.out / "metrics.csv", run.out / "training_curves.png", run_name(run.cfg))
+        plot_diagnostics(run.out / "metrics.csv", run.out / "diagnostics.png", run_name(run.cfg))
     if run.world_size > 1:
         dist.destroy_process_group()
 

@@ -167,3 +167,26 @@ def test_sigkill_and_rerun_gives_the_uninterrupted_run(tmp_path, episodes_file, 
     assert done.returncode == 0, done.stderr[-2000:]
     assert "resumed" in done.stdout
     assert_same_run(out, reference["ppo"])
+
+
+def test_a_second_run_in_the_same_folder_is_refused_while_the_first_lives(tmp_path, episodes_file):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "rl.train", *args(episodes_file, out, "vector=sync", "total_steps=100000")]
+    first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while checkpointed_update(out) < 1 and first.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2
+        assert second.stderr.strip() == (
+            f"error: out={out} is in use by pid {first.pid}: wait for it to finish, stop it, or use another out="
+        )
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait()
+    (out / ".checkpoint.pt.999999.tmp").write_bytes(b"torn")  # a dead writer's temporary
+    reached = torch.load(out / "checkpoint.pt", weights_only=False)["training"]["global_step"]
+    done = subprocess.run([*cmd[:-1], f"total_steps={reached + 40}"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]  # the dead owner's lock is taken over
+    assert "resumed" in done.stdout and not list(out.glob(".*.tmp"))

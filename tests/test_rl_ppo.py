@@ -179,9 +179,10 @@ def test_the_update_gives_the_losses_it_gave_before_the_refactor(model, task, fr
     before = BEFORE[(model, task, frozen)]
     assert float(roll.adv.sum()) == pytest.approx(before["adv_sum"], rel=1e-6)
     assert float(roll.returns.sum()) == pytest.approx(before["returns_sum"], rel=1e-6)
-    assert set(stats) == set(before) - {"adv_sum", "returns_sum"}
-    for key, value in stats.items():
-        assert value == pytest.approx(before[key], abs=1e-6), key
+    assert set(stats) == set(before) - {"adv_sum", "returns_sum"} | {"grad_norm", "clip_factor"}
+    for key, value in before.items():
+        if key in stats:
+            assert stats[key] == pytest.approx(value, abs=1e-6), key
 
 
 def test_bf16_autocast_runs_the_update_close_to_float32():

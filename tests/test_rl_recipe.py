@@ -141,3 +141,21 @@ def test_a_suite_part_prepares_only_the_inputs_its_runs_name():
     assert needed_inputs(suite, [("rgbd", 0)]) == ["e/train.jsonl", "e/test.jsonl"]
     assert needed_inputs(suite, [("nie", 1), ("seg", 0)]) == ["e/train.jsonl", "e/test.jsonl", "ck/nie.pt", "ck/seg.pt"]
     assert np.all([p in suite["prepare"] for p in needed_inputs(suite, [("random", 0)])])
+
+
+def test_diagnostics_are_logged_and_drawn_without_changing_what_is_learnt(tmp_path, episodes_file):
+    for every in (1, 0):
+        cfg = train_config(episodes_file, tmp_path / f"d{every}", "+nie=scratch", "total_steps=60")
+        train(cfg | {"diagnostics_every": every})
+    rows = list(csv.DictReader(open(tmp_path / "d1" / "metrics.csv")))
+    for column in ("ppo_grad_encoder", "nie_grad_encoder", "ppo_grad_engine", "nie_grad_engine", "adam_eps_share"):
+        assert all(float(r[column]) >= 0 for r in rows), column
+    assert all(-1 <= float(r["grad_cosine_encoder"]) <= 1 for r in rows)
+    assert all(0 < float(r["clip_factor"]) <= 1 and float(r["grad_norm"]) > 0 for r in rows)
+    assert all(0 <= float(r["object_share"]) <= 1 for r in rows)
+    # diagnostics_every=0: the per-term gradients are never computed, and the weights are the same
+    assert all(r["ppo_grad_encoder"] == "" for r in csv.DictReader(open(tmp_path / "d0" / "metrics.csv")))
+    a = torch.load(tmp_path / "d1" / "policy.pt", weights_only=False)["policy"]
+    b = torch.load(tmp_path / "d0" / "policy.pt", weights_only=False)["policy"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert (tmp_path / "d1" / "diagnostics.png").stat().st_size > 10_000
