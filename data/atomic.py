@@ -50,7 +50,29 @@ def write_text_atomic(final: str | Path, text: str) -> None:
 
 
 def write_json_atomic(final: str | Path, obj) -> None:
-    write_text_atomic(final, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    """``obj`` as strict JSON (no NaN or infinity: a ValueError names the field), written atomically."""
+    if (where := non_finite(obj)) is not None:
+        raise ValueError(f"{final}: {where} is {_at(obj, where)}, not a finite number; nothing was written")
+    write_text_atomic(final, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
+
+
+def non_finite(obj, path: str = "") -> str | None:
+    """The path (``a.b[3].c``) of the first NaN or infinity in a JSON-like object, None if there is none."""
+    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
+        return path or "(the value)"
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, (list, tuple)) else ()
+    for key, value in items:
+        where = non_finite(value, f"{path}[{key}]" if isinstance(key, int) else f"{path}.{key}" if path else str(key))
+        if where is not None:
+            return where
+    return None
+
+
+def _at(obj, path: str):
+    for part in path.replace("[", ".[").split("."):
+        if part and part != "(the value)":
+            obj = obj[int(part[1:-1])] if part.startswith("[") else obj[part]
+    return obj
 
 
 def remove_stale_temporaries(folder: str | Path) -> list[Path]:

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from cli import hydra_command
+from cli.platform_info import platform_info
 from data.atomic import atomic_path, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
@@ -256,6 +257,7 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
         for env in envs:
             env.close()
     result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run), "batch": n}
+    result["platform"] = platform_info()
     result |= {"segmentation": cfg["segmentation"]} | ({"segmenter": cfg["segmenter"]} if learned else {})
     if cfg["rung"] is not None:
         result["rung"] = cfg["rung"]

@@ -28,16 +28,20 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml composes)
 from cli import code_version, hydra_command, python_m
+from cli.platform_info import platform_info
 from data.atomic import write_json_atomic
 from rl.results import RANDOM
+from rl.run_log import DIAGNOSTICS
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
+CURVE_COLUMNS += tuple(DIAGNOSTICS)  # blank (None) in records of runs logged before them
 MAX_CURVE_ROWS = 200  # the record keeps at most this many rows of metrics.csv, evenly spaced
 
 
@@ -210,6 +214,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "seed": seed,
         "task": cfg["suite"]["task"],
         "code_version": code_version(),
+        "platform": platform_info(),
         "seconds": round(seconds, 1),
         "episodes_sha256": episodes_sha256(cfg["suite"]),
         "config": policy["config"],
@@ -250,7 +255,16 @@ def read_curve(path: Path) -> list[dict]:
     rows = list(csv.DictReader(open(path)))
     step = max(1, -(-len(rows) // MAX_CURVE_ROWS))
     kept = rows[::step] + ([rows[-1]] if rows and (len(rows) - 1) % step else [])
-    return [{k: (float(r[k]) if r.get(k) not in (None, "") else None) for k in CURVE_COLUMNS} for r in kept]
+    return [{k: _finite(r.get(k)) for k in CURVE_COLUMNS} for r in kept]
+
+
+def _finite(cell: str | None) -> float | None:
+    """A metrics.csv cell as a number, None where it is blank or not finite (no episode ended yet):
+    records are strict JSON."""
+    if cell in (None, ""):
+        return None
+    value = float(cell)
+    return value if math.isfinite(value) else None
 
 
 def run_suite(cfg: dict) -> list[Path]:

@@ -159,3 +159,11 @@ def test_diagnostics_are_logged_and_drawn_without_changing_what_is_learnt(tmp_pa
     b = torch.load(tmp_path / "d0" / "policy.pt", weights_only=False)["policy"]
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert (tmp_path / "d1" / "diagnostics.png").stat().st_size > 10_000
+
+
+def test_a_record_with_a_nan_is_refused_naming_the_field(tmp_path):
+    from data.atomic import write_json_atomic
+
+    with pytest.raises(ValueError, match=r"r.json: test.overall.fdt is nan, not a finite number; nothing was written"):
+        write_json_atomic(tmp_path / "r.json", {"test": {"overall": {"fdt": float("nan")}}})
+    assert not (tmp_path / "r.json").exists()

@@ -56,6 +56,11 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
     assert len(data["episodes"]) == 2 == data["test"]["overall"]["episodes"]
     assert {"success", "spl", "fdt", "pushes", "objects_disturbed"} <= set(data["episodes"][0])
     assert data["curve"][-1]["global_step"] == 20 and data["code_version"].startswith("pushnav")
+    import torch
+
+    assert data["platform"]["torch"] == torch.__version__ and data["platform"]["cpu"]  # where it was made
+    assert data["platform"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert data["curve"][-1]["grad_norm"] > 0  # the diagnostics travel with the curve
     stamp = record.stat().st_mtime_ns
     run_suite(cfg)  # finished: skipped, the record untouched
     assert record.stat().st_mtime_ns == stamp and "1 recorded, 0 to run" in capsys.readouterr().out
