@@ -30,7 +30,8 @@ class ModelSettings:
     nie: bool = False  # NIE features into the policy (RGB-D-K, NIE)
     nie_config: NIEConfig = field(default_factory=NIEConfig)  # or a dict of its fields (a checkpoint's)
     nie_alpha: float = 0.0  # weight of L_NIE in the PPO objective (0: RGB-D-K, 3: the paper's NIE)
-    nie_separate_encoder: bool = False  # the NIE keeps its own visual encoder (a pretrained copy)
+    nie_separate_encoder: bool = False  # the NIE keeps its own visual encoder (a pretrained copy, or its own)
+    nie_detach_summary: bool = False  # the engine's summary enters the GRU detached: the policy cannot train it
     cpca: bool = False  # CPC|A auxiliary loss
     cpca_weight: float = 1.0
 
@@ -126,7 +127,7 @@ class ActorCritic(nn.Module):
                 predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual)
                 aux["nie_predicted"] = predicted
             aux["nie_summary"] = summary
-            parts.append(summary)
+            parts.append(summary.detach() if self.config.nie_detach_summary else summary)
         return torch.cat(parts, -1), aux
 
     def forward(self, obs: dict, state: torch.Tensor, starts: torch.Tensor, nie_features: torch.Tensor | None = None):

@@ -68,6 +68,7 @@ class NIESource:
     label: str | None = MISSING  # in the tables: "<model label> (<label>)"; null: the model's label alone
     checkpoint: str | None = MISSING  # train_nie's export; null: the engine starts from scratch
     freeze: bool = MISSING  # keep the loaded engine as it is (its features are then cached per rollout)
+    unfreeze_at: int | None = None  # a frozen engine (and its encoder) trains jointly from this many env steps on
 
 
 @dataclass

@@ -100,6 +100,7 @@ def _train(run: Run) -> Path:
     try:
         for upd in range(run.start_update, run.num_updates):
             lr = anneal_lr(run.optimizer, run.ppo, run.global_step, run.num_updates * run.steps_per_update)
+            thaw_engine(run)
             t0 = time.perf_counter()
             with env_threads(envs):
                 rollout, carry, ended, env_s = collect_rollout(run.policy, envs, carry, run.ppo.rollout)
@@ -141,7 +142,10 @@ def setup(cfg: dict) -> Run:
     ckpt = read_checkpoint(out, cfg, num_updates)
     episodes = load_episodes(cfg["episodes"], cfg["task"]["name"])
     policy = make_policy(cfg).to(device)
-    params = [p for p in policy.parameters() if p.requires_grad]
+    # a frozen engine that thaws later (nie.unfreeze_at) is in the optimizer from the start: Adam skips
+    # parameters without a gradient, and a resumed run's optimizer state then fits whatever the step
+    thaws = bool(cfg.get("nie") and cfg["nie"].get("unfreeze_at"))
+    params = [p for p in policy.parameters() if p.requires_grad or thaws]
     optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps, fused=True)  # fused: 5x faster steps on CPU
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
     if ckpt is not None:
@@ -278,6 +282,16 @@ def load_state(path: Path, module, state: dict, cfg: dict) -> None:
     except (RuntimeError, ValueError) as err:
         first = str(err).strip().splitlines()[0]
         raise ValueError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
+
+
+def thaw_engine(run: Run) -> None:
+    """From ``nie.unfreeze_at`` env steps on, a frozen engine (and its own encoder) trains jointly."""
+    at = (run.cfg.get("nie") or {}).get("unfreeze_at")
+    if at is not None and run.global_step >= at and run.policy.nie_frozen:
+        for module in (run.policy.nie, run.policy.nie_encoder):
+            if module is not None:
+                module.requires_grad_(True)
+        print(f"engine thawed at {run.global_step} env steps (nie.unfreeze_at={at}): trained jointly from now on")
 
 
 def rollout_diagnostics(rollout) -> dict:

@@ -11,6 +11,7 @@ from conftest import RL_RES
 from omegaconf import OmegaConf
 
 from cli import compose
+from nie_models import zoo
 from nie_models.nie import nie_loss
 from rl.eval import run_eval
 from rl.ppo import PPOConfig, advantages, value_loss
@@ -167,3 +168,68 @@ def test_a_record_with_a_nan_is_refused_naming_the_field(tmp_path):
     with pytest.raises(ValueError, match=r"r.json: test.overall.fdt is nan, not a finite number; nothing was written"):
         write_json_atomic(tmp_path / "r.json", {"test": {"overall": {"fdt": float("nan")}}})
     assert not (tmp_path / "r.json").exists()
+
+
+def test_a_detached_summary_lets_only_l_nie_train_the_engine():
+    torch.manual_seed(0)
+    for model, reaches in (("nie", True), ("nie_detached", False)):
+        policy = zoo.build(model, "objplace", RL_RES)
+        obs = fake_obs(policy, 3)
+        logits, value, _, _ = policy(obs, policy.initial_state(3), torch.ones(1, 3))
+        (logits.sum() + value.sum()).backward()  # the PPO side only
+        grads = [p.grad for p in policy.nie.parameters() if p.grad is not None and p.grad.abs().sum() > 0]
+        assert bool(grads) == reaches, model
+
+
+def test_an_own_encoder_keeps_l_nie_off_the_policys_encoder():
+    torch.manual_seed(0)
+    policy = zoo.build("nie_own_encoder", "objplace", RL_RES)
+    assert policy.nie_encoder is not None
+    with torch.no_grad():  # off the identity init, whose zero last layer passes no gradient back yet
+        for p in policy.nie.parameters():
+            p.add_(0.01 * torch.randn_like(p))
+    obs = fake_obs(policy, 3)
+    _, _, _, aux = policy(obs, policy.initial_state(3), torch.ones(1, 3))
+    aux["nie_predicted"].abs().sum().backward()  # what L_NIE differentiates
+    assert all(p.grad is None or not p.grad.any() for p in policy.encoder.parameters())
+    assert any(p.grad is not None and p.grad.any() for p in policy.nie_encoder.parameters())
+
+
+def fake_obs(policy, b):
+    from nie_models.keypoints import NUM_KEYPOINTS
+
+    g = torch.Generator().manual_seed(1)
+    obs = {
+        "rgb": torch.randint(0, 255, (b, RL_RES, RL_RES, 3), generator=g, dtype=torch.uint8),
+        "depth": torch.rand(b, RL_RES, RL_RES, 1, generator=g),
+        "goal": torch.rand(b, 2, generator=g),
+        "category": torch.ones(b, dtype=torch.long),
+        "keypoints": torch.rand(b, NUM_CATEGORIES, NUM_KEYPOINTS, 3, generator=g),
+        "keypoint_mask": torch.ones(b, NUM_CATEGORIES, dtype=torch.bool),
+    }
+    return {k: v for k, v in obs.items() if k in policy.input_keys}
+
+
+def test_a_thawed_engine_is_frozen_until_unfreeze_at_then_trained_and_resumes_exactly(tmp_path, episodes_file):
+    from train_nie.module import NIEPretraining
+
+    engine = tmp_path / "nie.pt"
+    torch.manual_seed(0)
+    torch.save(NIEPretraining(RL_RES).export(), engine)
+    extra = ["ppo=paper", "+nie=thawed", f"nie.checkpoint={engine}", "nie.unfreeze_at=40"]
+    extra += ["total_steps=80", "checkpoint_every=1"]  # a fixed lr horizon: the short run is its start
+    train(train_config(episodes_file, tmp_path / "run", *extra))
+    loaded = torch.load(engine, weights_only=False)
+    final = torch.load(tmp_path / "run" / "policy.pt", weights_only=False)["policy"]
+    engine_keys = [k for k in final if k.startswith("nie.")]
+    assert any(not torch.equal(final[k], loaded["nie"][k[4:]]) for k in engine_keys)  # trained after 40
+    nie_loss = [r["nie_loss"] for r in csv.DictReader(open(tmp_path / "run" / "metrics.csv"))]
+    assert nie_loss[:2] == ["", ""] and all(v != "" for v in nie_loss[2:])  # L_NIE from update 3 (40 steps) on
+    rung = train_config(episodes_file, tmp_path / "short", *extra[:-2], "total_steps=40", "checkpoint_every=1")
+    train(rung)  # frozen all along: the engine is the loaded one
+    short = torch.load(tmp_path / "short" / "policy.pt", weights_only=False)["policy"]
+    assert all(torch.equal(short[k], loaded["nie"][k[4:]]) for k in engine_keys)
+    again = train_config(episodes_file, tmp_path / "short", *extra)  # resumed past the thaw: the same run
+    train(again)
+    resumed = torch.load(tmp_path / "short" / "policy.pt", weights_only=False)["policy"]
+    assert all(torch.equal(resumed[k], final[k]) for k in final)
