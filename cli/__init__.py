@@ -2,7 +2,9 @@
 
 Every entry point (``python -m collect``, ``rl.train``, ``train_nie``, ...) goes
 through :func:`hydra_command` or :func:`run_main`, so a bad input always ends
-the same way: one line on stderr starting with ``error:``, exit status 2.
+the same way: one line on stderr starting with ``error:``, exit status 2. Bad
+input is a :class:`UsageError` (or a missing or unwritable path the user gave);
+anything else is a bug and keeps its traceback, exit status 1.
 Hydra's own errors (an unknown key, override syntax, a missing config group
 option) become one line too, naming the keys that exist where one was wrong;
 set ``HYDRA_FULL_ERROR=1`` for Hydra's full report.
@@ -24,6 +26,17 @@ from typing import NoReturn
 from omegaconf import DictConfig, OmegaConf
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+
+class UsageError(ValueError):
+    """Bad input a user can fix (a setting, a file, a folder): the command says it in one line, exit 2.
+
+    Everything else a command raises is a bug and keeps its traceback (exit 1). A ValueError, so
+    that library callers catching ValueError keep working."""
+
+
+# what a command reports in one line: UsageError and the OSErrors that name a path the user gave
+USER_ERRORS = (UsageError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError)
 
 
 def _slug(text) -> str:
@@ -53,7 +66,7 @@ def fail(message) -> NoReturn:
 
 def run_main(
     main: Callable[[], int | None],
-    errors: tuple[type[Exception], ...] = (ValueError, OSError),
+    errors: tuple[type[Exception], ...] = USER_ERRORS,
     config_name: str | None = None,
 ) -> NoReturn:
     """Run a command's main; the errors it raises for bad input become one line, exit 2.
@@ -78,7 +91,7 @@ def run_main(
 def hydra_command(
     config_name: str,
     job: Callable[[dict], None],
-    errors: tuple[type[Exception], ...] = (ValueError, OSError),
+    errors: tuple[type[Exception], ...] = USER_ERRORS,
     rewrite_argv: Callable[[list[str]], list[str]] | None = None,
 ) -> Callable[[], None]:
     """The ``main`` of a Hydra command: ``job`` gets the resolved config as a plain dict.
@@ -213,4 +226,4 @@ def python_m(args: list[str], log: Path | None = None) -> None:
         else:
             tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
             why = f"exit {done.returncode}: {' '.join(tail)}"
-        raise RuntimeError(f"`python -m {' '.join(map(str, args))}` failed{where}: {why}")
+        raise UsageError(f"`python -m {' '.join(map(str, args))}` failed{where}: {why}")

@@ -12,7 +12,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from cli import compose
+from cli import UsageError, compose
 from collect.episode import EpisodeConfig, PolicyConfig
 from sim.config import WorldConfig, world_config_from
 
@@ -52,7 +52,7 @@ def resolved(cfg) -> dict:
     try:
         config = OmegaConf.to_container(cfg, resolve=True)
     except OmegaConfBaseException as err:  # e.g. an interpolation that does not resolve
-        raise ValueError(_first_line(err)) from None
+        raise UsageError(_first_line(err)) from None
     return validate(config)
 
 
@@ -78,12 +78,12 @@ def validate(config: dict) -> dict:
     _whole(config, "seed", None)
     _choice(config, "format", (*FORMATS, "both"))
     if not isinstance(config["progress"], bool):
-        raise ValueError(f"progress={config['progress']!r}; valid: true, false")
+        raise UsageError(f"progress={config['progress']!r}; valid: true, false")
     split = config["split"]
     if split is not None and not isinstance(split, str):
-        raise ValueError(f"split={split!r}; valid: train, val, test, or null for every split")
+        raise UsageError(f"split={split!r}; valid: train, val, test, or null for every split")
     if not isinstance(config["scenes"], (str, list)):
-        raise ValueError(f"scenes={config['scenes']!r}; give scene names and groups, e.g. scenes=kitchens")
+        raise UsageError(f"scenes={config['scenes']!r}; give scene names and groups, e.g. scenes=kitchens")
     names = resolve_scenes(config["scenes"], split)
     _check_shards(config, math.ceil(len(names) * config["episodes_per_scene"] / config["episodes_per_shard"]))
     _check_episode(config["episode"])
@@ -98,34 +98,34 @@ def validate(config: dict) -> dict:
 
 def _known_keys(node, valid: tuple[str, ...], prefix: str) -> None:
     if not isinstance(node, dict):
-        raise ValueError(f"{prefix.rstrip('.')}={node!r} must be a group of settings: {', '.join(valid)}")
+        raise UsageError(f"{prefix.rstrip('.')}={node!r} must be a group of settings: {', '.join(valid)}")
     unknown = [k for k in node if k not in valid]
     if unknown:
-        raise ValueError(f"unknown setting {prefix}{unknown[0]}; valid settings here: {', '.join(valid)}")
+        raise UsageError(f"unknown setting {prefix}{unknown[0]}; valid settings here: {', '.join(valid)}")
     missing = [k for k in valid if k not in node]
     if missing:
-        raise ValueError(f"setting {prefix}{missing[0]} is missing; conf/collect.yaml has a default for it")
+        raise UsageError(f"setting {prefix}{missing[0]} is missing; conf/collect.yaml has a default for it")
 
 
 def _whole(node: dict, key: str, low: int | None, prefix: str = "") -> None:
     value = node[key]
     if isinstance(value, bool) or not isinstance(value, int):
         bound = f" >= {low}" if low is not None else ""
-        raise ValueError(f"{prefix}{key}={value!r} is not a whole number; use an integer{bound}")
+        raise UsageError(f"{prefix}{key}={value!r} is not a whole number; use an integer{bound}")
     if low is not None and value < low:
-        raise ValueError(f"{prefix}{key}={value} is too small; use {low} or more")
+        raise UsageError(f"{prefix}{key}={value} is too small; use {low} or more")
 
 
 def _number(node: dict, key: str, prefix: str) -> float:
     value = node[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{prefix}{key}={value!r} is not a number")
+        raise UsageError(f"{prefix}{key}={value!r} is not a number")
     return value
 
 
 def _choice(node: dict, key: str, choices) -> None:
     if node[key] not in choices:
-        raise ValueError(f"{key}={node[key]!r}; valid: {', '.join(choices)}")
+        raise UsageError(f"{key}={node[key]!r}; valid: {', '.join(choices)}")
 
 
 def _check_shards(config: dict, n_shards: int) -> None:
@@ -142,28 +142,28 @@ def _check_episode(episode) -> None:
     _whole(episode, "objects_min", 0, "episode.")
     _whole(episode, "objects_max", 0, "episode.")
     if episode["objects_min"] > episode["objects_max"]:
-        raise ValueError(
+        raise UsageError(
             f"episode.objects_min={episode['objects_min']} is more than episode.objects_max={episode['objects_max']}; "
             "objects_min must be <= objects_max"
         )
     if _number(episode, "spawn_radius_m", "episode.") <= 0:
-        raise ValueError(f"episode.spawn_radius_m={episode['spawn_radius_m']} must be more than 0")
+        raise UsageError(f"episode.spawn_radius_m={episode['spawn_radius_m']} must be more than 0")
     policy = episode["policy"]
     _known_keys(policy, POLICY_KEYS, "episode.policy.")
     if not 0 <= _number(policy, "push_when_visible", "episode.policy.") <= 1:
-        raise ValueError(f"episode.policy.push_when_visible={policy['push_when_visible']} must be within [0, 1]")
+        raise UsageError(f"episode.policy.push_when_visible={policy['push_when_visible']} must be within [0, 1]")
     weights = policy["weights"]
     if not isinstance(weights, dict):
-        raise ValueError(f"episode.policy.weights={weights!r} must give each action a weight, e.g. MoveAhead: 4.0")
+        raise UsageError(f"episode.policy.weights={weights!r} must give each action a weight, e.g. MoveAhead: 4.0")
     actions = tuple(Action.__members__)
     unknown = [k for k in weights if k not in actions]
     if unknown:
-        raise ValueError(f"unknown action episode.policy.weights.{unknown[0]}; valid actions: {', '.join(actions)}")
+        raise UsageError(f"unknown action episode.policy.weights.{unknown[0]}; valid actions: {', '.join(actions)}")
     for name in weights:
         if _number(weights, name, "episode.policy.weights.") < 0:
-            raise ValueError(f"episode.policy.weights.{name}={weights[name]} is negative; weights must be >= 0")
+            raise UsageError(f"episode.policy.weights.{name}={weights[name]} is negative; weights must be >= 0")
     if sum(weights.values()) <= 0:
-        raise ValueError("episode.policy.weights are all 0; give at least one action a positive weight")
+        raise UsageError("episode.policy.weights are all 0; give at least one action a positive weight")
 
 
 def _check_world(world) -> None:
@@ -171,23 +171,23 @@ def _check_world(world) -> None:
         world_config_from(world)
     except OmegaConfBaseException as err:  # a value of the wrong type: the message is several lines
         key = f"world.{err.full_key}" if getattr(err, "full_key", None) else "world"
-        raise ValueError(f"{key}: {_first_line(err)}") from None
+        raise UsageError(f"{key}: {_first_line(err)}") from None
     except ValueError as err:  # its messages name keys within world
         message = str(err)
-        raise ValueError(message if message.startswith("unknown world") else f"world.{message}") from None
+        raise UsageError(message if message.startswith("unknown world") else f"world.{message}") from None
 
 
 def _check_out(out) -> None:
     if not isinstance(out, str) or not out:
-        raise ValueError(f"out={out!r}; give a directory, e.g. out=datasets/kitchens")
+        raise UsageError(f"out={out!r}; give a directory, e.g. out=datasets/kitchens")
     path = Path(out)
     if path.exists() and not path.is_dir():
-        raise ValueError(f"out={out} is a file, not a directory; give a directory, e.g. out=datasets/kitchens")
+        raise UsageError(f"out={out} is a file, not a directory; give a directory, e.g. out=datasets/kitchens")
     parent = next(p for p in (path, *path.parents) if p.exists())  # the folder out will be made in
     if not parent.is_dir():
-        raise ValueError(f"out={out}: {parent} is a file, not a directory")
+        raise UsageError(f"out={out}: {parent} is a file, not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"out={out}: no permission to write in {parent}")
+        raise UsageError(f"out={out}: no permission to write in {parent}")
 
 
 def _first_line(err: Exception) -> str:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cli import UsageError
 from sim.actions import Action
 from sim.catalog import CATEGORIES, split_variants
 from sim.scenes import scene_spec
@@ -63,12 +64,12 @@ class RandomPolicy:
     def __init__(self, config: PolicyConfig, rng: np.random.Generator):
         unknown = set(config.weights) - set(Action.__members__)
         if unknown:
-            raise ValueError(
+            raise UsageError(
                 f"policy.weights: unknown actions {sorted(unknown)}; valid: {', '.join(Action.__members__)}"
             )
         w = np.array([float(config.weights.get(a.name, 0.0)) for a in Action])
         if (w < 0).any() or w.sum() <= 0:
-            raise ValueError("policy.weights must be non-negative with a positive sum")
+            raise UsageError("policy.weights must be non-negative with a positive sum")
         self.probs = w / w.sum()
         self.push_when_visible = config.push_when_visible
         self.rng = rng

@@ -12,6 +12,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
+from cli import UsageError
 from collect.episode import episode_seed
 from sim.scenes import resolve_scenes
 
@@ -42,7 +43,7 @@ class ShardJob:
 
 def make_plan(scenes: str, split: str | None, episodes_per_scene: int, episodes_per_shard: int, seed: int):
     if episodes_per_scene < 1 or episodes_per_shard < 1:
-        raise ValueError("episodes_per_scene and episodes_per_shard must be at least 1")
+        raise UsageError("episodes_per_scene and episodes_per_shard must be at least 1")
     names = resolve_scenes(scenes, split)
     episodes = [EpisodeJob(s, e, episode_seed(seed, s, e)) for s in names for e in range(episodes_per_scene)]
     chunks = [episodes[i : i + episodes_per_shard] for i in range(0, len(episodes), episodes_per_shard)]
@@ -61,9 +62,9 @@ def select_shards(plan: list[ShardJob], selection: str | None) -> list[ShardJob]
         if not sep:
             a, b = int(text), int(text) + 1
     except ValueError:
-        raise ValueError(f"shards={selection!r}: use A:B, e.g. shards=0:10 (the plan has {len(plan)} shards)") from None
+        raise UsageError(f"shards={selection!r}: use A:B, e.g. shards=0:10 (the plan has {len(plan)} shards)") from None
     if not 0 <= a < b <= len(plan):
-        raise ValueError(f"shards={selection!r} is outside the plan's {len(plan)} shards (0:{len(plan)})")
+        raise UsageError(f"shards={selection!r} is outside the plan's {len(plan)} shards (0:{len(plan)})")
     return plan[a:b]
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from cli import UsageError
 from data.readers import iter_shard, load_manifest, shard_files
 from sim.catalog import CATEGORIES
 from sim.world import World
@@ -40,7 +41,7 @@ def rerender_config(source: str | Path, overrides: list[str]) -> dict:
     for item in overrides:
         key = item.partition("=")[0].lstrip("+")
         if "=" not in item or not (key in CHANGEABLE or key.startswith(CHANGEABLE_PREFIXES)):
-            raise ValueError(
+            raise UsageError(
                 f"{item!r}: re-rendering may set {', '.join(CHANGEABLE)} and world.camera.*; the rest "
                 "(scenes, seeds, episodes, physics) is the source's, stored in its rows"
             )
@@ -51,7 +52,7 @@ def rerender_config(source: str | Path, overrides: list[str]) -> dict:
     if not any(o.startswith("out=") for o in overrides):
         config["out"] = str(source.parent / f"{source.name}_rerendered_{config['resolution']}")
     if Path(config["out"]).resolve() == source.resolve():
-        raise ValueError(f"out={config['out']} is the source itself; name another folder")
+        raise UsageError(f"out={config['out']} is the source itself; name another folder")
     config["rerender_from"] = str(source)
     return config
 
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = sys.argv[1:] if argv is None else argv
     if not args or args[0].startswith("-") or "=" in args[0]:
-        raise ValueError("usage: python -m collect.rerender SRC [out=DST] [resolution=N] [world.camera.renderer=egl]")
+        raise UsageError("usage: python -m collect.rerender SRC [out=DST] [resolution=N] [world.camera.renderer=egl]")
     out = collect(rerender_config(args[0], args[1:]))
     print(f"re-rendered {args[0]} into {out}")
     return 0

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cli import code_version
+from cli import UsageError, code_version
 from collect import stats as stats_lib
 from collect.config import validate
 from collect.plan import data_config, fingerprint, make_plan, select_shards
@@ -35,11 +35,11 @@ PLAN_FILE = "plan.json"
 MANIFEST_FILE = "manifest.json"
 
 
-class ConfigMismatch(ValueError):
+class ConfigMismatch(UsageError):
     pass
 
 
-class OutputError(ValueError):
+class OutputError(UsageError):
     """Writing the dataset failed (a full disk, no permission); nothing partial is left."""
 
 

@@ -15,6 +15,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+from cli import UsageError
 from collect.episode import EpisodeConfig, PolicyConfig, run_episode
 from collect.plan import ShardJob
 from collect.stats import ShardStats
@@ -33,7 +34,7 @@ def formats_of(fmt: str) -> list[str]:
         return ["parquet", "mcap"]
     if fmt in FORMATS:
         return [fmt]
-    raise ValueError(f"format={fmt!r}; valid: parquet, mcap, both")
+    raise UsageError(f"format={fmt!r}; valid: parquet, mcap, both")
 
 
 def shard_paths(out: Path, job: ShardJob, fmt: str) -> dict[str, Path]:

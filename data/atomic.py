@@ -20,6 +20,8 @@ import json
 import os
 from pathlib import Path
 
+from cli import UsageError
+
 TMP_SUFFIX = ".tmp"
 
 
@@ -52,7 +54,7 @@ def write_text_atomic(final: str | Path, text: str) -> None:
 def write_json_atomic(final: str | Path, obj) -> None:
     """``obj`` as strict JSON (no NaN or infinity: a ValueError names the field), written atomically."""
     if (where := non_finite(obj)) is not None:
-        raise ValueError(f"{final}: {where} is {_at(obj, where)}, not a finite number; nothing was written")
+        raise UsageError(f"{final}: {where} is {_at(obj, where)}, not a finite number; nothing was written")
     write_text_atomic(final, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
 
 
@@ -150,7 +152,7 @@ def try_lock(path: str | Path, wait: bool = False):
         os.close(fd)
 
 
-class FolderInUse(OSError):
+class FolderInUse(UsageError):
     """Another live process owns the folder (its lock file says which)."""
 
 

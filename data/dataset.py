@@ -17,6 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler, get_worker_info
 
+from cli import UsageError
 from data.errors import ShardError
 from data.parquet_io import ParquetShard, flat_values
 from data.readers import shard_files
@@ -27,7 +28,7 @@ def record_to_sample(record: dict, max_objects: int) -> dict:
     """A record (numpy) as tensors, objects padded to ``max_objects`` with a mask."""
     n = len(record["object_id"])
     if n > max_objects:
-        raise ValueError(f"episode {record['episode_id']} has {n} objects; raise max_objects (now {max_objects})")
+        raise UsageError(f"episode {record['episode_id']} has {n} objects; raise max_objects (now {max_objects})")
 
     def pad(x, dtype):
         x = np.asarray(x)
@@ -90,7 +91,7 @@ def group_arrays(shard: ParquetShard, g: int, max_objects: int) -> dict:
         offsets = c.offsets.to_numpy()
         counts = np.diff(offsets)
         if counts.max(initial=0) > max_objects:
-            raise ValueError(f"{shard.path}: {counts.max()} objects in a transition; raise max_objects ({max_objects})")
+            raise UsageError(f"{shard.path}: {counts.max()} objects in a transition; raise max_objects ({max_objects})")
         tail = BY_NAME[name].shape[1:]
         values = flat_values(c).reshape(-1, *tail)
         out = np.zeros((n, max_objects, *tail), dtype=dtype)

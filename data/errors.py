@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cli import UsageError
+
 REDO_MANIFEST = (
     "rerun the collect command that made the dataset (its README.md shows it): once every shard is "
     "finished it rewrites manifest.json, stats.json and README.md from the shards/*.json records"
 )
 
 
-class ShardError(ValueError):
+class ShardError(UsageError):
     """A shard file is missing, truncated, corrupt or of an unknown schema."""
 
     def __init__(self, path: str | Path, problem: str, fix: str = "delete it and rerun the collector to rewrite it"):

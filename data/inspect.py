@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cli import run_main
+from cli import UsageError, run_main
 from data.readers import iter_shard, load_manifest, shard_files
 from sim.actions import Action
 from sim.camera import Intrinsics, project
@@ -96,7 +96,7 @@ def sample_sheet(root: Path, count: int = 8, seed: int = 0, columns: int = 2) ->
     records = list(iter_shard(files[int(rng.integers(len(files)))]))
     tiles = [draw_transition(records[i], records[i + 1]["rgb"]) for i in _pick(records, count, rng)]
     if not tiles:
-        raise ValueError(f"{root}: no transitions with a following frame to show")
+        raise UsageError(f"{root}: no transitions with a following frame to show")
     while len(tiles) % columns:
         tiles.append(np.full_like(tiles[0], 255))
     rows = [

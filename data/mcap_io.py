@@ -57,6 +57,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 from zstandard import ZstdError
 
+from cli import UsageError
 from data.errors import ShardError
 from data.schema import BY_NAME, FIELD_NAMES, FIELDS, IMAGE_FIELDS, SCHEMA_VERSION, SchemaError, check_version
 from data.schema import validate_record as _validate_record
@@ -238,7 +239,7 @@ class McapShardWriter:
         self.path = Path(path)
         meta = dict(meta)
         if meta.setdefault("schema_version", SCHEMA_VERSION) != SCHEMA_VERSION:
-            raise ValueError(f"meta schema_version {meta['schema_version']} != this code's {SCHEMA_VERSION}")
+            raise UsageError(f"meta schema_version {meta['schema_version']} != this code's {SCHEMA_VERSION}")
         self.meta = meta
         self.rows = 0
         self._file = open(self.path, "wb")  # closed in close() or abort()

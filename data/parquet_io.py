@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from cli import UsageError
 from data.errors import ShardError
 from data.schema import FIELDS, SCHEMA_VERSION, SchemaError, check_version
 
@@ -167,7 +168,7 @@ class ParquetShardWriter:
 
     def close(self) -> None:
         if self._writer is None:
-            raise ValueError(f"{self.path}: no records written; an empty shard is not a shard")
+            raise UsageError(f"{self.path}: no records written; an empty shard is not a shard")
         self._flush()
         self._writer.close()
 

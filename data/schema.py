@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cli import UsageError
 from sim.actions import Action
 from sim.catalog import CATEGORIES
 from sim.world import ANOMALY_KINDS
@@ -34,7 +35,7 @@ RETIRED_VERSIONS = {
 ACTION_NAMES = tuple(a.name for a in Action)
 
 
-class SchemaError(ValueError):
+class SchemaError(UsageError):
     """A file or record does not match the transition schema."""
 
 

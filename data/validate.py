@@ -17,7 +17,7 @@ import argparse
 import json
 from pathlib import Path
 
-from cli import run_main
+from cli import UsageError, run_main
 from data.atomic import TMP_SUFFIX, sha256_of
 from data.errors import ShardError
 from data.mcap_io import validate_mcap
@@ -123,11 +123,11 @@ def _read_json(path: Path, what: str) -> dict:
     try:
         obj = json.loads(path.read_text())
     except FileNotFoundError:
-        raise ValueError(f"{path}: missing ({what}); {RERUN}") from None
+        raise UsageError(f"{path}: missing ({what}); {RERUN}") from None
     except ValueError as err:  # JSON syntax, or bytes that are not UTF-8
-        raise ValueError(f"{path}: truncated or corrupt ({err}); {RERUN}") from None
+        raise UsageError(f"{path}: truncated or corrupt ({err}); {RERUN}") from None
     if not isinstance(obj, dict):
-        raise ValueError(f"{path}: corrupt (not a JSON object); {RERUN}")
+        raise UsageError(f"{path}: corrupt (not a JSON object); {RERUN}")
     return obj
 
 

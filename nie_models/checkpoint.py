@@ -10,6 +10,7 @@ from pathlib import Path
 
 import torch
 
+from cli import UsageError
 from nie_models.encoders import VisualEncoder
 from nie_models.nie import NeuralInteractionEngine, NIEConfig
 
@@ -23,7 +24,7 @@ def load_nie(path: str | Path, map_location="cpu") -> tuple[NeuralInteractionEng
         raise FileNotFoundError(f"{path}: no pretrained NIE here; train one with `python -m train_nie data=DIR`")
     blob = torch.load(path, map_location=map_location, weights_only=False)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-        raise ValueError(
+        raise UsageError(
             f"{path}: not a pushnav NIE file (format {blob.get('format') if isinstance(blob, dict) else '?'})"
         )
     nie = NeuralInteractionEngine(NIEConfig(**blob["nie_config"]))

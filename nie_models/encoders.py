@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from cli import UsageError
+
 DEPTH_SCALE_M = 5.0  # depth is divided by this so inputs are of order 1
 
 
@@ -35,7 +37,7 @@ class VisualEncoder(nn.Module):
     def __init__(self, resolution: int, dim: int = 512):
         super().__init__()
         if resolution < 36:
-            raise ValueError(f"resolution {resolution} is too small for the CNN (needs 36 px or more)")
+            raise UsageError(f"resolution {resolution} is too small for the CNN (needs 36 px or more)")
         self.rgb = _cnn(3, resolution, dim)
         self.depth = _cnn(1, resolution, dim)
         self.fuse = nn.Sequential(nn.Linear(2 * dim, dim), nn.ReLU())

@@ -19,12 +19,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from cli import UsageError
+
 
 def gru_sequence(gru: nn.GRU, x: torch.Tensor, state: torch.Tensor, starts: torch.Tensor):
     """``gru``'s single layer over x (T,B,F) from state (1,B,H), the state zeroed before each step t
     where ``starts[t]`` (T,B) is 1. Returns the outputs (T,B,H) and the final state (1,B,H)."""
     if gru.num_layers != 1 or gru.bidirectional or gru.batch_first or not gru.bias:
-        raise ValueError("gru_sequence takes a one-layer, unidirectional, time-major nn.GRU with biases")
+        raise UsageError("gru_sequence takes a one-layer, unidirectional, time-major nn.GRU with biases")
     keep = (1.0 - starts).unsqueeze(-1)  # T,B,1
     weights = (gru.weight_ih_l0, gru.weight_hh_l0, gru.bias_ih_l0, gru.bias_hh_l0)
     out, last = _GRUSequence.apply(x, state[0], keep, *weights)

@@ -28,6 +28,7 @@ import functools
 
 import torch
 
+from cli import UsageError
 from sim.catalog import NUM_CATEGORIES
 
 NUM_KEYPOINTS = 8  # extreme pixels per category slot: max/min of x, y, x+y, x-y
@@ -50,7 +51,7 @@ def corner_pixels(
     where = flat.nonzero()[:, 0]
     category = flat[where]
     if category.numel() and (int(category.max()) > num_categories or int(category.min()) < 0):
-        raise ValueError(f"category_map holds {int(category.min())}..{int(category.max())}; valid: 0..{num_categories}")
+        raise UsageError(f"category_map holds {int(category.min())}..{int(category.max())}; valid: 0..{num_categories}")
     bucket = (where // hw) * num_categories + category - 1
     keys = _corner_keys(h, w, category_map.device)[where % hw]  # (K, 8)
     best = torch.full((b * num_categories, NUM_KEYPOINTS), -1, dtype=torch.int64, device=category_map.device)

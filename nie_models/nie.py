@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from cli import UsageError
 from nie_models.keypoints import NUM_KEYPOINTS
 from nie_models.predictors import PREDICTORS
 from sim.actions import PUSH_DIRECTIONS, Action
@@ -60,7 +61,7 @@ class NeuralInteractionEngine(nn.Module):
             self.category_embed = nn.Embedding(NUM_CATEGORIES, e)  # encode()'s
             self.head = PREDICTORS[cfg.predictor](cfg)
         else:
-            raise ValueError(f"nie.predictor={cfg.predictor!r}; valid: affine, {', '.join(PREDICTORS)}")
+            raise UsageError(f"nie.predictor={cfg.predictor!r}; valid: affine, {', '.join(PREDICTORS)}")
         self.state_encoder = nn.Sequential(nn.Linear(3, 32), nn.ReLU(), nn.Linear(32, cfg.state_dim), nn.ReLU())
         token = 2 * cfg.state_dim + e
         self.attention = nn.MultiheadAttention(token, cfg.heads, batch_first=True)
@@ -101,7 +102,7 @@ class NeuralInteractionEngine(nn.Module):
         parts = [kp_feat, self.category_embed.weight, self.action_embed.weight]  # B,M,E / C,E / A,E
         if self.config.use_visual:
             if visual is None:
-                raise ValueError("this NIE uses the visual feature; pass visual=(B, visual_dim)")
+                raise UsageError("this NIE uses the visual feature; pass visual=(B, visual_dim)")
             parts.insert(0, visual)  # B,D
         # The first layer sees [visual | keypoints | category | action] for every (slot, action).
         # A linear map of a concatenation is the sum of maps of its parts, so each part goes

@@ -28,6 +28,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from cli import UsageError
 from nie_models.keypoints import NUM_KEYPOINTS
 from sim.actions import Action
 from sim.catalog import NUM_CATEGORIES
@@ -86,7 +87,7 @@ class _SlotActionMLP(nn.Module):
         ]
         if self.use_visual:
             if visual is None:
-                raise ValueError("this predictor uses the visual feature; pass visual=(B, visual_dim)")
+                raise UsageError("this predictor uses the visual feature; pass visual=(B, visual_dim)")
             parts.insert(0, visual[:, None, None])
         return self.mlp[1:](linear_of_parts(self.mlp[0], parts))
 
@@ -140,7 +141,7 @@ class RelationalPredictor(nn.Module):
         parts = [about, self.category_embed.weight.expand(b, -1, -1)]
         if self.use_visual:
             if visual is None:
-                raise ValueError("this predictor uses the visual feature; pass visual=(B, visual_dim)")
+                raise UsageError("this predictor uses the visual feature; pass visual=(B, visual_dim)")
             parts.insert(0, visual[:, None].expand(-1, NUM_CATEGORIES, -1))
         node = self.node(torch.cat(parts, dim=-1))  # B,C,H
         action = self.action_embed.weight  # A,E

@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from cli import UsageError
 from nie_models.encoders import DEPTH_SCALE_M
 from nie_models.keypoints import category_map
 from sim.catalog import CATEGORIES
@@ -132,9 +133,9 @@ def load_segmenter(path: str | Path, map_location="cpu") -> tuple[Segmenter, dic
     blob = torch.load(path, map_location=map_location, weights_only=False)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         found = blob.get("format") if isinstance(blob, dict) else "?"
-        raise ValueError(f"{path}: not a pushnav segmenter file (format {found})")
+        raise UsageError(f"{path}: not a pushnav segmenter file (format {found})")
     if tuple(blob["classes"]) != CLASS_NAMES:
-        raise ValueError(f"{path}: trained for other classes than sim.catalog.CATEGORIES; retrain it")
+        raise UsageError(f"{path}: trained for other classes than sim.catalog.CATEGORIES; retrain it")
     model = Segmenter(SegmenterConfig(**blob["config"]))
     model.load_state_dict(blob["state_dict"])
     model.eval()

@@ -19,7 +19,7 @@ from pathlib import Path
 from omegaconf import MISSING, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from cli import CONF_DIR
+from cli import CONF_DIR, UsageError
 from nie_models.policy import ActorCritic, ModelSettings, PolicyConfig
 
 MODEL_DIR = CONF_DIR / "model"
@@ -47,12 +47,12 @@ def zoo_model(model: str | dict) -> ZooModel:
         path = MODEL_DIR / f"{model}.yaml"
         if not path.exists():
             valid = ", ".join(sorted(p.stem for p in MODEL_DIR.glob("*.yaml")))
-            raise ValueError(f"unknown model {model!r}; the zoo has: {valid}")
+            raise UsageError(f"unknown model {model!r}; the zoo has: {valid}")
         model = OmegaConf.to_container(OmegaConf.load(path))
     try:
         return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ZooModel), model))
     except OmegaConfBaseException as err:
-        raise ValueError(f"model {model.get('name', '?')}: {str(err).splitlines()[0]}") from None
+        raise UsageError(f"model {model.get('name', '?')}: {str(err).splitlines()[0]}") from None
 
 
 def model_config(model: str | dict, task: str, resolution: int, **overrides) -> PolicyConfig:
@@ -74,7 +74,7 @@ def make_policy(model: str | dict, task: str, resolution: int, nie: dict | None 
     """The zoo's model; with ``nie`` (``+nie=...``'s settings) its engine loaded and, if asked, frozen."""
     config = model_config(model, task, resolution)
     if nie and not config.nie:
-        raise ValueError(
+        raise UsageError(
             f"+nie=... needs a model with a NIE ({', '.join(n for n in model_names() if zoo_model(n).nie)}), "
             f"not model={zoo_model(model).name}"
         )
@@ -84,7 +84,7 @@ def make_policy(model: str | dict, task: str, resolution: int, nie: dict | None 
 
     engine, encoder, meta = load_nie(nie["checkpoint"])
     if meta["resolution"] != resolution:
-        raise ValueError(
+        raise UsageError(
             f"{nie['checkpoint']} was pretrained at {meta['resolution']} px; train with resolution={meta['resolution']}"
         )
     # the engine keeps the architecture and the encoder it was trained with

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import torch
 
+from cli import UsageError
 from nie_models.policy import ActorCritic, PolicyConfig
 
 FORMAT = "pushnav-policy-1"
@@ -36,7 +37,7 @@ def load(path: Path) -> dict:
     blob = torch.load(path, map_location="cpu", weights_only=False)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         found = blob.get("format", "none") if isinstance(blob, dict) else type(blob).__name__
-        raise ValueError(f"{path}: not a {FORMAT} file (format {found}; written by an older rl.train?): train it again")
+        raise UsageError(f"{path}: not a {FORMAT} file (format {found}; written by an older rl.train?): train it again")
     return blob
 
 

@@ -21,7 +21,7 @@ import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
-from cli import CONF_DIR
+from cli import CONF_DIR, UsageError
 from nie_models.zoo import ZooModel
 from rl.ppo import PPOConfig
 from rl.tasks import GenerationConfig
@@ -208,40 +208,40 @@ def device_from(name: str) -> torch.device:
     """``cpu``, ``cuda`` or ``cuda:N`` as a torch device; one line saying why not where it cannot work."""
     match = re.fullmatch(r"cpu|cuda(?::(\d+))?", str(name))
     if match is None:
-        raise ValueError(f"device={name!r}; valid: cpu, cuda, cuda:N")
+        raise UsageError(f"device={name!r}; valid: cpu, cuda, cuda:N")
     if name == "cpu":
         return torch.device("cpu")
     if not torch.cuda.is_available():
-        raise ValueError(f"device={name}: no CUDA device here (torch.cuda.is_available() is False); use device=cpu")
+        raise UsageError(f"device={name}: no CUDA device here (torch.cuda.is_available() is False); use device=cpu")
     count = torch.cuda.device_count()
     if match.group(1) is not None and int(match.group(1)) >= count:
-        raise ValueError(f"device={name}: this machine has {count} CUDA device(s), cuda:0 to cuda:{count - 1}")
+        raise UsageError(f"device={name}: this machine has {count} CUDA device(s), cuda:0 to cuda:{count - 1}")
     return torch.device(name)
 
 
 def check_amp(amp: str, device: torch.device) -> None:
     if amp not in AMP:
-        raise ValueError(f"amp={amp!r}; valid: {', '.join(AMP)}")
+        raise UsageError(f"amp={amp!r}; valid: {', '.join(AMP)}")
     if amp == "bf16" and device.type == "cuda" and not torch.cuda.is_bf16_supported():
-        raise ValueError(f"amp=bf16: {torch.cuda.get_device_name(device)} has no bfloat16; use amp=none")
+        raise UsageError(f"amp=bf16: {torch.cuda.get_device_name(device)} has no bfloat16; use amp=none")
 
 
 def check_train_config(cfg: dict) -> torch.device:
     """Refuse, in one line naming what is valid, settings that would fail later; returns the device."""
     if cfg["vector"] not in VECTORS:
-        raise ValueError(f"vector={cfg['vector']!r}; valid: {', '.join(VECTORS)}")
+        raise UsageError(f"vector={cfg['vector']!r}; valid: {', '.join(VECTORS)}")
     for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every", "resolution"):
         if cfg[key] < 1:
-            raise ValueError(f"{key}={cfg[key]!r}; must be an integer >= 1")
+            raise UsageError(f"{key}={cfg[key]!r}; must be an integer >= 1")
     if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
-        raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+        raise UsageError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
     if cfg["diagnostics_every"] < 0:
-        raise ValueError(f"diagnostics_every={cfg['diagnostics_every']!r}; must be updates >= 1, or 0 for never")
+        raise UsageError(f"diagnostics_every={cfg['diagnostics_every']!r}; must be updates >= 1, or 0 for never")
     rungs = cfg.get("eval_at") or []
     if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg["total_steps"] for r in rungs):
-        raise ValueError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg['total_steps']}")
+        raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg['total_steps']}")
     if not cfg["checkpoint_every_s"] > 0:
-        raise ValueError(f"checkpoint_every_s={cfg['checkpoint_every_s']!r}; must be a number of seconds > 0")
+        raise UsageError(f"checkpoint_every_s={cfg['checkpoint_every_s']!r}; must be a number of seconds > 0")
     device = device_from(cfg["device"])
     check_amp(cfg["amp"], device)
     return device

@@ -64,6 +64,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from cli import UsageError
 from rl.config import task_rewards
 from rl.metrics import EpisodeTracker
 from rl.tasks import TASKS, EpisodeSpec, load_episode
@@ -91,21 +92,21 @@ class InteractiveNavEnv(gym.Env):
         rewards: dict[str, float] | None = None,
     ):
         if task not in TASKS:
-            raise ValueError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
+            raise UsageError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
         self.rewards = dict(rewards) if rewards is not None else task_rewards(task)
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode={render_mode!r}; valid: None, {', '.join(self.metadata['render_modes'])}")
+            raise UsageError(f"render_mode={render_mode!r}; valid: None, {', '.join(self.metadata['render_modes'])}")
         if isinstance(episodes, (str, Path)):
             from rl.episodes import load_episodes  # only here: it pulls in the generators
 
             episodes = load_episodes(episodes, task)
         if not episodes:
-            raise ValueError("no episodes given; generate them with `python -m rl.episodes`")
+            raise UsageError("no episodes given; generate them with `python -m rl.episodes`")
         wrong = {e.task for e in episodes} - {task}
         if wrong:
-            raise ValueError(f"episodes of task {sorted(wrong)} given to a {task} env")
+            raise UsageError(f"episodes of task {sorted(wrong)} given to a {task} env")
         if keypoints and (most := max(len(e.objects) for e in episodes)) > max_objects:
-            raise ValueError(f"episodes with {most} objects, beyond max_objects={max_objects}")
+            raise UsageError(f"episodes with {most} objects, beyond max_objects={max_objects}")
         config = world if isinstance(world, WorldConfig) else world_config_from(world or {})
         if resolution is not None:  # a copy: the caller's config stays as it was
             config = replace(config, camera=replace(config.camera, resolution=int(resolution)))
@@ -157,7 +158,7 @@ class InteractiveNavEnv(gym.Env):
         try:
             load_episode(self.world, self.spec_now)
         except ValueError as err:
-            raise ValueError(
+            raise UsageError(
                 f"episode {self.spec_now.episode_id} does not rebuild ({err}); episode files made before "
                 "rl.episodes checked this can hold such episodes: regenerate them with `python -m rl.episodes`"
             ) from err
@@ -205,7 +206,7 @@ class InteractiveNavEnv(gym.Env):
         for action in state["actions"]:
             self.step(action)
         if observation_digest(self._last_obs) != state["obs_digest"]:
-            raise RuntimeError(
+            raise UsageError(
                 f"episode {self.spec_now.episode_id} replayed with its {len(state['actions'])} actions does not "
                 "give the observation it gave before: the physics is not deterministic here (another platform "
                 "or pybullet build than the one that wrote the checkpoint?)"

@@ -27,7 +27,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 import rl.config  # noqa: F401  (registers the schema conf/episodes.yaml composes)
-from cli import hydra_command
+from cli import UsageError, hydra_command
 from data.atomic import write_json_atomic, write_text_atomic
 from rl.tasks import (
     EPISODES_VERSION,
@@ -62,9 +62,9 @@ def generate(
     The result does not depend on ``workers`` (processes evaluating candidate seeds).
     """
     if task not in TASKS:
-        raise ValueError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
+        raise UsageError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers={workers!r}; must be an integer >= 1")
+        raise UsageError(f"workers={workers!r}; must be an integer >= 1")
     names = resolve_scenes(scenes, split)
 
     def candidate(k: int) -> tuple[str, str, int, GenerationConfig]:
@@ -83,7 +83,7 @@ def generate(
                 if spec is None:
                     skipped += 1
                     if skipped > 20 * count + 100:
-                        raise RuntimeError(
+                        raise UsageError(
                             f"{task}/{split}: {skipped} seeds gave no episode; relax the generation settings"
                             + _why_none(task, gen)
                         )
@@ -157,7 +157,7 @@ def _parallel(candidate, resolution: int, workers: int):
             try:
                 result = pending.popleft().result()
             except BrokenProcessPool:
-                raise RuntimeError(
+                raise UsageError(
                     "an episode-generation worker died (killed or out of memory); rerun the command: "
                     "the file comes out the same for any number of workers"
                 ) from None
@@ -208,9 +208,9 @@ def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec
     try:
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{meta_path}: not JSON ({err})") from None
+        raise UsageError(f"{meta_path}: not JSON ({err})") from None
     if meta.get("version") != EPISODES_VERSION:
-        raise ValueError(
+        raise UsageError(
             f"{path}: episode version {meta.get('version')}, this code reads {EPISODES_VERSION}; regenerate"
         )
     episodes = []
@@ -218,7 +218,7 @@ def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec
         if line.strip():
             episodes.append(parse_episode(line, f"{path}:{number}"))
             if task and episodes[-1].task != task:
-                raise ValueError(f"{path}:{number}: an episode of task {episodes[-1].task}, not {task}")
+                raise UsageError(f"{path}:{number}: an episode of task {episodes[-1].task}, not {task}")
     return episodes
 
 
@@ -232,24 +232,24 @@ def parse_episode(line: str, where: str) -> EpisodeSpec:
     try:
         d = json.loads(line)
     except json.JSONDecodeError as err:
-        raise ValueError(f"{where}: not JSON ({err.msg} at column {err.colno})") from None
+        raise UsageError(f"{where}: not JSON ({err.msg} at column {err.colno})") from None
     if not isinstance(d, dict):
-        raise ValueError(f"{where}: an episode is a JSON object, not {type(d).__name__}")
+        raise UsageError(f"{where}: an episode is a JSON object, not {type(d).__name__}")
     if missing := [k for k in REQUIRED if k not in d]:
-        raise ValueError(f"{where}: missing {', '.join(missing)} (an episode has {', '.join(FIELDS)})")
+        raise UsageError(f"{where}: missing {', '.join(missing)} (an episode has {', '.join(FIELDS)})")
     if unknown := [k for k in d if k not in FIELDS]:
-        raise ValueError(f"{where}: unknown {', '.join(unknown)} (an episode has {', '.join(FIELDS)})")
+        raise UsageError(f"{where}: unknown {', '.join(unknown)} (an episode has {', '.join(FIELDS)})")
     if d["task"] not in TASKS:
-        raise ValueError(f"{where}: task {d['task']!r}; valid: {', '.join(TASKS)}")
+        raise UsageError(f"{where}: task {d['task']!r}; valid: {', '.join(TASKS)}")
     for key, n in LENGTHS.items():
         if not (isinstance(d[key], list) and len(d[key]) == n and all(_number(v) for v in d[key])):
-            raise ValueError(f"{where}: {key} must be {n} numbers, not {d[key]!r}")
+            raise UsageError(f"{where}: {key} must be {n} numbers, not {d[key]!r}")
     objects = d["objects"]
     if not isinstance(objects, list):
-        raise ValueError(f"{where}: objects must be a list of [category, variant, x, y, yaw], not {objects!r}")
+        raise UsageError(f"{where}: objects must be a list of [category, variant, x, y, yaw], not {objects!r}")
     for k, o in enumerate(objects):
         if not (isinstance(o, list) and len(o) == 5 and isinstance(o[0], str) and all(map(_number, o[1:]))):
-            raise ValueError(f"{where}: objects[{k}] must be [category, variant, x, y, yaw], not {o!r}")
+            raise UsageError(f"{where}: objects[{k}] must be [category, variant, x, y, yaw], not {o!r}")
     return EpisodeSpec.from_json(d)
 
 
@@ -269,7 +269,7 @@ def _episodes_job(c: dict) -> None:
     print(f"wrote {len(episodes)} {task} {split} episodes to {path} ({skipped} seeds gave none)")
 
 
-main = hydra_command("episodes", _episodes_job, errors=(ValueError, OSError, RuntimeError))
+main = hydra_command("episodes", _episodes_job)
 
 if __name__ == "__main__":
     main()

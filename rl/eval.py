@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 import torch
 
-from cli import hydra_command
+from cli import UsageError, hydra_command
 from cli.platform_info import platform_info
 from data.atomic import atomic_path, write_json_atomic
 from nie_models import zoo
@@ -202,14 +202,14 @@ def check_config(cfg: dict) -> None:
     """Refuse, in one line naming the valid choices, a run that cannot be evaluated."""
     run = cfg["run"]
     if not run:
-        raise ValueError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+        raise UsageError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
     if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
-        raise ValueError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+        raise UsageError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
     for key in ("count", "batch"):
         if cfg[key] < 1:
-            raise ValueError(f"{key}={cfg[key]!r}; must be an integer >= 1 (episodes)")
+            raise UsageError(f"{key}={cfg[key]!r}; must be an integer >= 1 (episodes)")
     if cfg["segmentation"] not in MODES:
-        raise ValueError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
+        raise UsageError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
     if cfg["segmentation"] == "learned" and not Path(cfg["segmenter"]).exists():
         raise FileNotFoundError(
             f"segmenter={cfg['segmenter']}: no such file; train one with `python -m train_seg data=DIR`"

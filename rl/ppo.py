@@ -16,6 +16,7 @@ import torch
 import torch.distributed as dist
 from torch.distributions import Categorical
 
+from cli import UsageError
 from nie_models.nie import nie_loss
 from nie_models.policy import ActorCritic
 from rl.rollout import Rollout
@@ -52,15 +53,15 @@ class PPOConfig:
 
     def __post_init__(self):
         if self.advantage_norm not in ADVANTAGE_NORMS:
-            raise ValueError(f"ppo.advantage_norm={self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}")
+            raise UsageError(f"ppo.advantage_norm={self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}")
         if self.nie_average not in NIE_AVERAGES:
-            raise ValueError(f"ppo.nie_average={self.nie_average!r}; valid: {', '.join(NIE_AVERAGES)}")
+            raise UsageError(f"ppo.nie_average={self.nie_average!r}; valid: {', '.join(NIE_AVERAGES)}")
         if self.lr_horizon is not None and self.lr_horizon < 1:
-            raise ValueError(f"ppo.lr_horizon={self.lr_horizon!r}; must be a number of env steps >= 1, or null")
+            raise UsageError(f"ppo.lr_horizon={self.lr_horizon!r}; must be a number of env steps >= 1, or null")
         if self.value_clip is not None and not self.value_clip > 0:
-            raise ValueError(f"ppo.value_clip={self.value_clip!r}; must be > 0, or null for no clipping")
+            raise UsageError(f"ppo.value_clip={self.value_clip!r}; must be > 0, or null for no clipping")
         if not self.adam_eps > 0:
-            raise ValueError(f"ppo.adam_eps={self.adam_eps!r}; must be > 0")
+            raise UsageError(f"ppo.adam_eps={self.adam_eps!r}; must be > 0")
 
 
 def gae(

@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from cli import UsageError
 from rl.rollout import Carry
 
 
@@ -46,7 +47,7 @@ def restore(point: dict, envs: gym.vector.VectorEnv, log, device: torch.device) 
     """Put the envs, the log's window and the generators back as ``capture`` found them; the carry."""
     states = point["envs"]
     if len(states) != envs.num_envs:
-        raise ValueError(f"the checkpoint holds {len(states)} envs, this run has num_envs={envs.num_envs}")
+        raise UsageError(f"the checkpoint holds {len(states)} envs, this run has num_envs={envs.num_envs}")
     envs.set_attr("replay_state", states)
     if log is not None:
         log.recent = list(point["recent"])

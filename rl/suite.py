@@ -34,7 +34,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml composes)
-from cli import code_version, hydra_command, python_m
+from cli import UsageError, code_version, hydra_command, python_m
 from cli.platform_info import platform_info
 from data.atomic import write_json_atomic
 from rl.results import RANDOM
@@ -49,11 +49,11 @@ def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
     """(method, seed) of every run of the suite, or of the part ``only`` names."""
     unknown = [m for m in suite.get("method_seeds", {}) if m not in suite["methods"]]
     if unknown:
-        raise ValueError(
+        raise UsageError(
             f"suite {suite['name']}: method_seeds names {unknown}, not methods; valid: {list(suite['methods'])}"
         )
     if RANDOM in suite["methods"]:
-        raise ValueError(f"suite {suite['name']}: {RANDOM!r} is no method to train; say random_baseline: true")
+        raise UsageError(f"suite {suite['name']}: {RANDOM!r} is no method to train; say random_baseline: true")
     seeds = {m: suite.get("method_seeds", {}).get(m, suite["seeds"]) for m in suite["methods"]}
     runs = [(m, int(s)) for m in suite["methods"] for s in seeds[m]]
     runs += [(RANDOM, int(s)) for s in suite["seeds"]] if suite.get("random_baseline") else []
@@ -63,7 +63,7 @@ def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
     picked = [(m, s) for m, s in runs if m == method and (not seed or str(s) == seed)]
     if not picked:
         valid = ", ".join(f"{m}/{s}" for m, s in runs)
-        raise ValueError(f"only={only!r} is no run of suite {suite['name']}; valid: a method or one of {valid}")
+        raise UsageError(f"only={only!r} is no run of suite {suite['name']}; valid: a method or one of {valid}")
     return picked
 
 
@@ -101,7 +101,7 @@ def prepare(suite: dict, dry_run: bool, runs: list[tuple[str, int]] | None = Non
         if Path(path).exists():
             for args in commands:
                 if args and args[0] == "rl.episodes" and (differ := _episode_settings_differ(path, args[1:])):
-                    raise ValueError(
+                    raise UsageError(
                         f"suite {suite['name']}: {path} was made with other settings than its prepare: command "
                         f"gives ({'; '.join(differ)}): delete it (and its .json) to make it again with these"
                     )
@@ -111,7 +111,7 @@ def prepare(suite: dict, dry_run: bool, runs: list[tuple[str, int]] | None = Non
             if not dry_run:
                 python_m(args)
         if not dry_run and not Path(path).exists():
-            raise RuntimeError(f"the commands suite {suite['name']} lists for {path} did not make it")
+            raise UsageError(f"the commands suite {suite['name']} lists for {path} did not make it")
 
 
 def episode_files(suite: dict) -> list[str]:
@@ -272,10 +272,10 @@ def run_suite(cfg: dict) -> list[Path]:
     suite = cfg["suite"]
     runs = plan(suite, cfg["only"])
     if isinstance(cfg["jobs"], bool) or not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
-        raise ValueError(f"jobs={cfg['jobs']!r}; must be an integer >= 1")
+        raise UsageError(f"jobs={cfg['jobs']!r}; must be an integer >= 1")
     unknown = [m for m in suite["learned_seg"] if m not in suite["methods"]]
     if unknown:
-        raise ValueError(
+        raise UsageError(
             f"suite {suite['name']}: learned_seg names {unknown}, not methods; valid: {list(suite['methods'])}"
         )
     todo = [(m, s) for m, s in runs if not record_path(cfg, m, s).exists()]
@@ -283,7 +283,7 @@ def run_suite(cfg: dict) -> list[Path]:
     prepare(suite, cfg["dry_run"], todo)
     done = [record_path(cfg, m, s) for m, s in runs if (m, s) not in todo]
     if not cfg["dry_run"] and (stale := stale_records(suite, done)):
-        raise ValueError(
+        raise UsageError(
             f"suite {suite['name']}: {len(stale)} records were made on other episodes than the suite's files "
             "hold now: " + "; ".join(stale) + ". Delete (or move) them to rerun those runs on these episodes, "
             "or restore the episode files they were made on"
@@ -308,7 +308,7 @@ def _suite_job(cfg: dict) -> None:
         print(f"tables: python -m rl.report {results_folder(cfg)} ({len(records)} records of this suite there)")
 
 
-main = hydra_command("rl_suite", _suite_job, errors=(ValueError, OSError, RuntimeError))
+main = hydra_command("rl_suite", _suite_job)
 
 if __name__ == "__main__":
     main()

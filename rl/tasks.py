@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from cli import UsageError
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.catalog import CATEGORIES, split_variants
 from sim.scenes import scene_spec
@@ -91,7 +92,7 @@ class GenerationConfig:
         if self.target_push_actions is not None and (
             not self.target_push_actions or not set(self.target_push_actions) <= set(valid)
         ):
-            raise ValueError(f"generation.target_push_actions={self.target_push_actions}; valid: a list of {valid}")
+            raise UsageError(f"generation.target_push_actions={self.target_push_actions}; valid: a list of {valid}")
 
 
 def episode_id(task: str, scene: str, index: int) -> str:

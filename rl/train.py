@@ -41,7 +41,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
-from cli import fail, hydra_command
+from cli import UsageError, fail, hydra_command
 from data.atomic import own_folder
 from nie_models import zoo
 from nie_models.policy import ActorCritic
@@ -247,7 +247,7 @@ def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
         return None
     ckpt = checkpoint.load(path)
     if describe(ckpt["config"]) != describe(cfg):
-        raise ValueError(
+        raise UsageError(
             f"out={out} holds a run of {describe(ckpt['config'])}, not {describe(cfg)}: "
             "use another out= or delete that folder"
         )
@@ -255,7 +255,7 @@ def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
     if reached["update"] > num_updates:
         # Refused rather than reported finished: that policy trained longer than asked, with a
         # learning rate decaying over its own total_steps, so it is not the run this command describes.
-        raise ValueError(
+        raise UsageError(
             f"out={out} already holds {reached['update']} updates ({reached['global_step']} steps), beyond "
             f"total_steps={cfg['total_steps']}: ask for total_steps>={reached['global_step']} to go on, "
             "or use another out="
@@ -281,7 +281,7 @@ def load_state(path: Path, module, state: dict, cfg: dict) -> None:
         module.load_state_dict(state)
     except (RuntimeError, ValueError) as err:
         first = str(err).strip().splitlines()[0]
-        raise ValueError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
+        raise UsageError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
 
 
 def thaw_engine(run: Run) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from cli import UsageError
+
 
 class Action(IntEnum):
     MoveAhead = 0
@@ -34,7 +36,7 @@ class Action(IntEnum):
             return cls(value)
         valid = ", ".join(f"{a.value}={a.name}" for a in cls)
         aliases = ", ".join(f"{k}->{v}" for k, v in ALIASES.items())
-        raise ValueError(f"unknown action {value!r}; valid actions: {valid} (aliases: {aliases})")
+        raise UsageError(f"unknown action {value!r}; valid actions: {valid} (aliases: {aliases})")
 
 
 ALIASES = {"Push": "PushAhead", "Pull": "PushBack", "RightPush": "PushRight", "LeftPush": "PushLeft"}

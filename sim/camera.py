@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
+from cli import UsageError
 from sim.config import CameraConfig
 
 
@@ -134,7 +135,7 @@ def _load_egl(client: int) -> None:
     egl = pkgutil.get_loader("eglRenderer")
     plugin = pb.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=client) if egl else -1
     if plugin < 0:
-        raise RuntimeError(
+        raise UsageError(
             "camera.renderer=egl: pybullet's EGL plugin failed to load (no GPU or no EGL driver here); "
             "use camera.renderer=tiny for the CPU renderer"
         )

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cli import UsageError
 from sim.seeding import stable_rng
 from sim.shapes import BOX, CYLINDER, SPHERE, BodyDesign, Part
 
@@ -55,7 +56,7 @@ def category_index(name: str) -> int:
     try:
         return CATEGORIES.index(name)
     except ValueError:
-        raise ValueError(f"unknown category {name!r}; valid categories: {', '.join(CATEGORIES)}") from None
+        raise UsageError(f"unknown category {name!r}; valid categories: {', '.join(CATEGORIES)}") from None
 
 
 @dataclass(frozen=True)
@@ -589,7 +590,7 @@ def object_spec(category: str, variant: int) -> ObjectSpec:
     """The catalog object for (category, variant); deterministic and cached."""
     category_index(category)  # raises with the valid names
     if variant not in VARIANTS:
-        raise ValueError(f"unknown variant {variant!r} for {category}; valid variants: {VARIANTS}")
+        raise UsageError(f"unknown variant {variant!r} for {category}; valid variants: {VARIANTS}")
     return _build_spec(category, int(variant))
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from cli import UsageError
+
 RENDERERS = ("tiny", "egl")
 PUSH_MODES = ("mass_scaled", "force")
 
@@ -72,21 +74,21 @@ class WorldConfig:
     def validate(self) -> WorldConfig:
         """Check cross-field rules; raise ValueError saying what to change."""
         if self.camera.renderer not in RENDERERS:
-            raise ValueError(f"camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
+            raise UsageError(f"camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
         if self.actions.push_mode not in PUSH_MODES:
-            raise ValueError(f"actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}")
+            raise UsageError(f"actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}")
         if self.camera.resolution < 16:
-            raise ValueError(f"camera.resolution={self.camera.resolution} is too small; use 16 or more")
+            raise UsageError(f"camera.resolution={self.camera.resolution} is too small; use 16 or more")
         if abs(self.actions.move_m - self.grid_m) > 1e-9:
-            raise ValueError(
+            raise UsageError(
                 f"actions.move_m={self.actions.move_m} must equal grid_m={self.grid_m} so the agent stays on grid cells"
             )
         if not self.actions.horizon_min_deg <= self.agent.start_horizon_deg <= self.actions.horizon_max_deg:
-            raise ValueError(
+            raise UsageError(
                 "agent.start_horizon_deg must lie within [actions.horizon_min_deg, actions.horizon_max_deg]"
             )
         if self.agent.radius_m <= 0 or self.agent.radius_m >= 2 * self.grid_m:
-            raise ValueError(f"agent.radius_m={self.agent.radius_m} must be in (0, {2 * self.grid_m})")
+            raise UsageError(f"agent.radius_m={self.agent.radius_m} must be in (0, {2 * self.grid_m})")
         return self
 
 
@@ -116,7 +118,7 @@ def world_config_from(node) -> WorldConfig:
     except ConfigKeyError as err:
         parent = err.full_key.rpartition(".")[0]
         valid = OmegaConf.select(schema, parent) if parent else schema
-        raise ValueError(
+        raise UsageError(
             f"unknown world setting {err.full_key!r}; valid keys here: {', '.join(valid.keys())}"
         ) from None
     return OmegaConf.to_object(merged).validate()

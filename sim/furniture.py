@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from cli import UsageError
 from sim.shapes import BOX, CYLINDER, BodyDesign, Part
 
 _INSET = 0.015  # carcass front sits this far behind y = -depth/2; handles live in the gap
@@ -644,7 +645,7 @@ def _entry(kind):
     try:
         return _KINDS[kind]
     except KeyError:
-        raise ValueError(f"unknown furniture kind {kind!r}; choose one of {list(FURNITURE_KINDS)}") from None
+        raise UsageError(f"unknown furniture kind {kind!r}; choose one of {list(FURNITURE_KINDS)}") from None
 
 
 def default_size(kind: str, rng: np.random.Generator) -> tuple[float, float]:
@@ -670,7 +671,7 @@ def furniture_design(
     builder, (w0, _), (d0, _) = _entry(kind)
     min_w, min_d = max(0.2, _MIN_SCALE * w0), max(0.2, _MIN_SCALE * d0)  # below this the details do not fit
     if width < min_w or depth < min_d:
-        raise ValueError(
+        raise UsageError(
             f"{kind} footprint {width:.3f} x {depth:.3f} m is too small; needs at least {min_w:.2f} x {min_d:.2f} m"
         )
     col = _palette(rng, palette)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cli import UsageError
 from sim.furniture import default_size, furniture_design
 from sim.seeding import stable_rng
 from sim.shapes import BodyDesign
@@ -125,9 +126,9 @@ def all_scene_names() -> list[str]:
 def scene_names(room_type: str | None = None, split: str | None = None) -> list[str]:
     """Scene names, optionally only of one room type and/or split."""
     if room_type is not None and room_type not in ROOM_TYPES:
-        raise ValueError(f"unknown room type {room_type!r}; valid room types: {', '.join(ROOM_TYPES)}")
+        raise UsageError(f"unknown room type {room_type!r}; valid room types: {', '.join(ROOM_TYPES)}")
     if split is not None and split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
+        raise UsageError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
     types = ROOM_TYPES if room_type is None else (room_type,)
     indices = range(1, SCENES_PER_TYPE + 1) if split is None else SPLITS[split]
     return [f"{t}_{i:02d}" for t in types for i in indices]
@@ -138,7 +139,7 @@ def parse_scene_name(name: str) -> tuple[str, int]:
     room_type, _, number = name.rpartition("_")
     if room_type in ROOM_TYPES and number.isdigit() and 1 <= int(number) <= SCENES_PER_TYPE and len(number) == 2:
         return room_type, int(number)
-    raise ValueError(
+    raise UsageError(
         f"unknown scene {name!r}; scenes are <room type>_<01..{SCENES_PER_TYPE}> with room types "
         f"{', '.join(ROOM_TYPES)} (e.g. kitchen_01, bathroom_30), or one of the groups "
         f"{', '.join([*GROUPS, 'all'])}"
@@ -158,7 +159,7 @@ def resolve_scenes(selection: str | list[str], split: str | None = None) -> list
     duplicates dropped.
     """
     if split is not None and split not in SPLITS:
-        raise ValueError(f"split={split!r}; valid: {', '.join(SPLITS)}, or null for every split")
+        raise UsageError(f"split={split!r}; valid: {', '.join(SPLITS)}, or null for every split")
     items = selection.split(",") if isinstance(selection, str) else list(selection)
     names: list[str] = []
     for item in (str(s).strip() for s in items):
@@ -174,12 +175,12 @@ def resolve_scenes(selection: str | list[str], split: str | None = None) -> list
                 names.append(item)
     if not names and split is not None:
         lo, hi = SPLITS[split][0], SPLITS[split][-1]
-        raise ValueError(
+        raise UsageError(
             f"scenes={selection!r} has no {split} scene ({split} scenes are <room type>_{lo:02d} to _{hi:02d}); "
             f"e.g. scenes=kitchens split={split}, or split=null"
         )
     if not names:
-        raise ValueError(
+        raise UsageError(
             f"scenes={selection!r} names no scene; give scene names or groups: {', '.join([*GROUPS, 'all'])}, "
             "or e.g. kitchen_01"
         )

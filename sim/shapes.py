@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as pb
 
+from cli import UsageError
+
 BOX, CYLINDER, SPHERE = "box", "cylinder", "sphere"
 _PB_TYPE = {BOX: pb.GEOM_BOX, CYLINDER: pb.GEOM_CYLINDER, SPHERE: pb.GEOM_SPHERE}
 # pybullet's compound shapes hold at most 16 children (MAX_COMPOUND_COLLISION_SHAPES);
@@ -41,10 +43,10 @@ class Part:
 
     def __post_init__(self):
         if self.kind not in _PB_TYPE:
-            raise ValueError(f"unknown part kind {self.kind!r}; choose one of {sorted(_PB_TYPE)}")
+            raise UsageError(f"unknown part kind {self.kind!r}; choose one of {sorted(_PB_TYPE)}")
         want = {BOX: 3, CYLINDER: 2, SPHERE: 1}[self.kind]
         if len(self.size) != want or min(self.size) <= 0:
-            raise ValueError(f"{self.kind} needs {want} positive sizes, got {self.size}")
+            raise UsageError(f"{self.kind} needs {want} positive sizes, got {self.size}")
 
     @property
     def volume(self) -> float:
@@ -138,7 +140,7 @@ def build_body(
     """
     solid = [p for p in design.parts if p.collide]
     if len(design.parts) > MAX_PARTS or not solid:
-        raise ValueError(
+        raise UsageError(
             f"a body needs 1..{MAX_PARTS} parts with at least one colliding; got {len(design.parts)} parts"
         )
     com = design.center_of_mass() if design.mass > 0 else np.zeros(3)
@@ -193,7 +195,7 @@ def split_static(design: BodyDesign) -> list[BodyDesign]:
     can be several bodies. Each chunk keeps at least one colliding part.
     """
     if design.mass > 0:
-        raise ValueError("only static (mass 0) designs can be split into several bodies")
+        raise UsageError("only static (mass 0) designs can be split into several bodies")
     parts = sorted(design.parts, key=lambda p: not p.collide)  # colliding parts first
     chunks = [parts[i : i + MAX_PARTS] for i in range(0, len(parts), MAX_PARTS)]
     for chunk in chunks[1:]:

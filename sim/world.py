@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as pb
 
+from cli import UsageError
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.camera import Intrinsics, Renderer, camera_pose
 from sim.catalog import CATEGORIES, VARIANTS, ObjectSpec, object_spec
@@ -196,7 +197,7 @@ class World:
         blocker = next((b for b in others if pb.getClosestPoints(body, b, 0.0, physicsClientId=c)), None)
         if blocker is not None or not self.scene.spec.inside(x, y):
             pb.removeBody(body, physicsClientId=c)
-            raise ValueError(f"cannot spawn {category} v{variant} at ({x:.2f}, {y:.2f}): the place is not free floor")
+            raise UsageError(f"cannot spawn {category} v{variant} at ({x:.2f}, {y:.2f}): the place is not free floor")
         obj = MovableObject(len(self.objects) + 1, body, spec)
         self.objects.append(obj)
         self._objects_changed()
@@ -207,7 +208,7 @@ class World:
         after = self.object_poses()
         if anomalies or np.linalg.norm(after[:, :2] - before[:, :2], axis=1).max() > 0.05:
             self._remove_last_object()
-            raise ValueError(
+            raise UsageError(
                 f"{category} v{variant} at ({x:.2f}, {y:.2f}) did not rest in place: "
                 + ("; ".join(map(str, anomalies)) or "it moved")
             )
@@ -221,7 +222,7 @@ class World:
         """Take the most recently spawned object out of the world."""
         self._require_scene()
         if not self.objects:
-            raise ValueError("there is no object to remove")
+            raise UsageError("there is no object to remove")
         self._remove_last_object()
         self.grid.set_object_cells(len(self.objects) + 1, np.zeros((0, 2), dtype=np.int64))
 
@@ -336,7 +337,7 @@ class World:
         self._require_scene()
         i, j = self.grid.cell_of(x, y)
         if not self.grid.is_free(i, j, with_movables=True):
-            raise ValueError(
+            raise UsageError(
                 f"cannot place the agent at ({x:.2f}, {y:.2f}): cell ({i}, {j}) is blocked or outside the room"
             )
         if horizon is None:

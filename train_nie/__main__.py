@@ -21,7 +21,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 
 import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml composes)
-from cli import hydra_command
+from cli import UsageError, hydra_command
 from data.atomic import remove_stale_temporaries
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
@@ -45,7 +45,7 @@ def train(cfg: dict) -> dict:
     dm.setup()
     for split in ("train", "val"):
         if not len(dm.datasets[split]):
-            raise ValueError(
+            raise UsageError(
                 f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes kitchens)"
             )
     model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])

@@ -28,7 +28,7 @@ from pathlib import Path
 import torch
 
 import train_nie.config  # noqa: F401  (registers the schema conf/dynamics_benchmark.yaml composes)
-from cli import code_version, hydra_command, python_m
+from cli import UsageError, code_version, hydra_command, python_m
 from data.atomic import write_json_atomic
 from data.dataset import TransitionDataset, batch_loader
 from data.readers import load_manifest
@@ -103,7 +103,7 @@ def score(module: NIEPretraining, cfg: dict) -> dict:
     for split in cfg["splits"]:
         ds = TransitionDataset(cfg["data"], split, cfg["max_objects"])
         if not len(ds):
-            raise ValueError(f"{cfg['data']} has no {split} transitions; collect scenes of every split")
+            raise UsageError(f"{cfg['data']} has no {split} transitions; collect scenes of every split")
         print(f"  {split}: {len(ds)} transitions", flush=True)
         rollout = open_loop.rollout_errors(module, ds, cfg["rollout_steps"], cfg["batch_size"])
         splits[split] = {
@@ -161,9 +161,9 @@ def run_benchmark(cfg: dict) -> list[Path]:
     models = cfg["only"] or list(cfg["models"])
     unknown = [m for m in models if m not in cfg["models"]]
     if unknown:
-        raise ValueError(f"only={unknown}: not on the leaderboard; valid: {', '.join(cfg['models'])}")
+        raise UsageError(f"only={unknown}: not on the leaderboard; valid: {', '.join(cfg['models'])}")
     if isinstance(cfg["rollout_steps"], bool) or not isinstance(cfg["rollout_steps"], int) or cfg["rollout_steps"] < 1:
-        raise ValueError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 1")
+        raise UsageError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 1")
     out = Path(cfg["out"])
     if not cfg["report_only"]:
         load_manifest(cfg["data"])  # a clear error if DIR is not a finished dataset
@@ -177,7 +177,7 @@ def run_benchmark(cfg: dict) -> list[Path]:
     return sorted(out.glob("*.json"))
 
 
-main = hydra_command("dynamics_benchmark", run_benchmark, errors=(ValueError, OSError, RuntimeError))
+main = hydra_command("dynamics_benchmark", run_benchmark)
 
 if __name__ == "__main__":
     main()

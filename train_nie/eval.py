@@ -26,7 +26,7 @@ from pathlib import Path
 import torch
 
 import train_nie.config  # noqa: F401  (registers the schema conf/eval_nie.yaml composes)
-from cli import hydra_command
+from cli import UsageError, hydra_command
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.keypoints import extract_keypoints, keypoints_from_categories
 from nie_models.nie import nie_loss
@@ -137,7 +137,7 @@ def evaluate_splits(cfg: dict) -> None:
     """Write ``eval_<split>.md`` and ``.csv`` for each of the config's splits; with a segmenter
     ``eval_<split>_learned_seg.*`` too, and with rollout_steps ``eval_<split>_rollout.*``."""
     if isinstance(cfg["rollout_steps"], bool) or not isinstance(cfg["rollout_steps"], int) or cfg["rollout_steps"] < 0:
-        raise ValueError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 0 (0: no open-loop table)")
+        raise UsageError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 0 (0: no open-loop table)")
     module = load_module(cfg["checkpoint"])
     segmenter = load_segmenter(cfg["segmenter"])[0] if cfg["segmenter"] else None
     out = Path(cfg["out"] or Path(cfg["checkpoint"]).parent)

@@ -13,7 +13,7 @@ import json
 import math
 from pathlib import Path
 
-from cli import renew_generated_block
+from cli import UsageError, renew_generated_block
 
 REFERENCE_LABELS = {"static": "static (nothing moves)", "egomotion": "ego-motion only (true camera motion)"}
 SPLIT_NAMES = {"val": "val (unseen scenes, seen variants 1-4)", "test": "test (unseen scenes, unseen variant 5)"}
@@ -31,7 +31,7 @@ def load_records(folder: Path) -> list[dict]:
         raise FileNotFoundError(f"{folder}: no records; run `python -m train_nie.benchmark data=DIR` first")
     datasets = {r["dataset_fingerprint"] for r in records}
     if len(datasets) > 1:
-        raise ValueError(f"{folder}: records of {len(datasets)} different datasets; one folder per dataset")
+        raise UsageError(f"{folder}: records of {len(datasets)} different datasets; one folder per dataset")
     return records
 
 

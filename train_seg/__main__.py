@@ -21,7 +21,7 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 
 import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
-from cli import hydra_command
+from cli import UsageError, hydra_command
 from data.atomic import remove_stale_temporaries
 from data.readers import load_manifest
 from nie_models.segmenter import save_segmenter
@@ -50,7 +50,7 @@ def train(cfg: dict) -> dict:
     dm.setup()
     for split in ("train", "val"):
         if not len(dm.datasets[split]):
-            raise ValueError(f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes all)")
+            raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes all)")
     resolution = manifest["config"]["resolution"]
     model = SegmenterTraining(resolution, cfg["model"], cfg["lr"], cfg["weight_decay"], cfg["dice_weight"])
     best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/miou", mode="max")

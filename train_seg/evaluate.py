@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 
-from cli import run_main
+from cli import UsageError, run_main
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.segmenter import CLASS_NAMES, category_targets, load_segmenter, predict_categories
 from train_seg.module import iou_metric
@@ -27,7 +27,7 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str, batch_size: i
     model, _ = load_segmenter(checkpoint)
     dataset = TransitionDataset(data, split)
     if not len(dataset):
-        raise ValueError(f"{data} has no {split} transitions")
+        raise UsageError(f"{data} has no {split} transitions")
     metric = iou_metric()
     for batch in batch_loader(dataset, batch_size):
         metric.update(predict_categories(model, batch["rgb"], batch["depth"]), category_targets(batch))

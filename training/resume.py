@@ -24,12 +24,13 @@ from lightning.pytorch.loggers.logger import Logger
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 from lightning.pytorch.utilities.rank_zero import rank_zero_only
 
+from cli import UsageError
 from data.atomic import atomic_path, write_text_atomic
 
 ROWS_KEY = "metrics_csv_rows"  # in a checkpoint: how many metrics.csv rows were logged before it
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UsageError):
     pass
 
 
