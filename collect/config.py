@@ -14,7 +14,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from cli import UsageError, compose
 from collect.episode import EpisodeConfig, PolicyConfig
-from sim.config import WorldConfig, world_config_from
+from sim.config import MAX_RESOLUTION, MIN_RESOLUTION, WorldConfig, world_config_from
 
 
 @dataclass
@@ -44,7 +44,6 @@ ConfigStore.instance().store(name="collect_schema", node=CollectConfig)
 KEYS = tuple(f.name for f in fields(CollectConfig))
 EPISODE_KEYS = tuple(f.name for f in fields(EpisodeConfig))
 POLICY_KEYS = tuple(f.name for f in fields(PolicyConfig))
-MIN_RESOLUTION = 16  # what sim.config.WorldConfig.validate accepts
 
 
 def resolved(cfg) -> dict:
@@ -75,7 +74,14 @@ def validate(config: dict) -> dict:
     for key in ("episodes_per_scene", "steps_per_episode", "episodes_per_shard", "workers"):
         _whole(config, key, 1)
     _whole(config, "resolution", MIN_RESOLUTION)
-    _whole(config, "seed", None)
+    if config["resolution"] > MAX_RESOLUTION:
+        raise UsageError(
+            f"resolution={config['resolution']} is too large; use {MAX_RESOLUTION} or less (a frame buffer and a "
+            "shard's rows beyond that outgrow this machine's memory)"
+        )
+    _whole(config, "seed", 0)
+    if config["seed"] >= 2**31:
+        raise UsageError(f"seed={config['seed']} is too large; use 0 to {2**31 - 1}")
     _choice(config, "format", (*FORMATS, "both"))
     if not isinstance(config["progress"], bool):
         raise UsageError(f"progress={config['progress']!r}; valid: true, false")

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
-
 from cli import UsageError
+from data.torch_file import load_torch_file
 from nie_models.encoders import VisualEncoder
 from nie_models.nie import NeuralInteractionEngine, NIEConfig
 
@@ -22,7 +21,7 @@ def load_nie(path: str | Path, map_location="cpu") -> tuple[NeuralInteractionEng
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no pretrained NIE here; train one with `python -m train_nie data=DIR`")
-    blob = torch.load(path, map_location=map_location, weights_only=False)
+    blob = load_torch_file(path, "train it again with `python -m train_nie data=DIR export=PATH`", map_location)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise UsageError(
             f"{path}: not a pushnav NIE file (format {blob.get('format') if isinstance(blob, dict) else '?'})"

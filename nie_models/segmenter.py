@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cli import UsageError
+from data.torch_file import load_torch_file
 from nie_models.encoders import DEPTH_SCALE_M
 from nie_models.keypoints import category_map
 from sim.catalog import CATEGORIES
@@ -130,7 +131,7 @@ def load_segmenter(path: str | Path, map_location="cpu") -> tuple[Segmenter, dic
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no segmenter here; train one with `python -m train_seg data=DIR`")
-    blob = torch.load(path, map_location=map_location, weights_only=False)
+    blob = load_torch_file(path, "train it again with `python -m train_seg data=DIR`", map_location)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         found = blob.get("format") if isinstance(blob, dict) else "?"
         raise UsageError(f"{path}: not a pushnav segmenter file (format {found})")

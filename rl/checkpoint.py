@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 
 from cli import UsageError
+from data.torch_file import load_torch_file
 from nie_models.policy import ActorCritic, PolicyConfig
 
 FORMAT = "pushnav-policy-1"
@@ -34,7 +35,12 @@ def save(path: Path, policy: ActorCritic, config: dict, training: dict | None = 
 
 def load(path: Path) -> dict:
     """A policy file's contents (tensors on the CPU); one line saying why where it is not one."""
-    blob = torch.load(path, map_location="cpu", weights_only=False)
+    fix = (
+        "delete it to start the run over (a resumed run needs an intact checkpoint.pt)"
+        if Path(path).name == "checkpoint.pt"
+        else "train it again with `python -m rl.train out=...`, or evaluate checkpoint.pt beside it"
+    )
+    blob = load_torch_file(path, fix)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         found = blob.get("format", "none") if isinstance(blob, dict) else type(blob).__name__
         raise UsageError(f"{path}: not a {FORMAT} file (format {found}; written by an older rl.train?): train it again")

@@ -25,7 +25,7 @@ from cli import CONF_DIR, UsageError
 from nie_models.zoo import ZooModel
 from rl.ppo import PPOConfig
 from rl.tasks import GenerationConfig
-from sim.config import WorldConfig
+from sim.config import MAX_RESOLUTION, WorldConfig
 
 VECTORS = ("sync", "async")
 AMP = ("none", "bf16")
@@ -226,13 +226,32 @@ def check_amp(amp: str, device: torch.device) -> None:
         raise UsageError(f"amp=bf16: {torch.cuda.get_device_name(device)} has no bfloat16; use amp=none")
 
 
+POLICY_MIN_RESOLUTION = 40  # the smallest images the policies' CNNs take (8/4, 4/2, 3/1 convolutions)
+
+
+def check_resolution(resolution: int) -> None:
+    if not POLICY_MIN_RESOLUTION <= resolution <= MAX_RESOLUTION:
+        raise UsageError(
+            f"resolution={resolution}; must be {POLICY_MIN_RESOLUTION} to {MAX_RESOLUTION} pixels (the policy's CNN "
+            "needs 40; beyond 1024 a rollout's images outgrow this machine's memory)"
+        )
+
+
+def check_seed(seed: int) -> None:
+    """Seeds go to torch, numpy and Python: 0 to 2**31 - 1 fits all of them."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
+        raise UsageError(f"seed={seed!r}; must be an integer from 0 to {2**31 - 1}")
+
+
 def check_train_config(cfg: dict) -> torch.device:
     """Refuse, in one line naming what is valid, settings that would fail later; returns the device."""
     if cfg["vector"] not in VECTORS:
         raise UsageError(f"vector={cfg['vector']!r}; valid: {', '.join(VECTORS)}")
-    for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every", "resolution"):
+    for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every"):
         if cfg[key] < 1:
             raise UsageError(f"{key}={cfg[key]!r}; must be an integer >= 1")
+    check_resolution(cfg["resolution"])
+    check_seed(cfg["seed"])
     if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
         raise UsageError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
     if cfg["diagnostics_every"] < 0:

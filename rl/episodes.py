@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
+import os
 import signal
 from collections import deque
 from concurrent.futures import ProcessPoolExecutor
@@ -26,9 +27,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-import rl.config  # noqa: F401  (registers the schema conf/episodes.yaml composes)
 from cli import UsageError, hydra_command
-from data.atomic import write_json_atomic, write_text_atomic
+from data.atomic import own_folder, write_json_atomic, write_text_atomic
+from rl.config import check_seed  # (importing it registers the schema conf/episodes.yaml composes)
 from rl.tasks import (
     EPISODES_VERSION,
     IN_WAY_CLEARANCE_M,
@@ -38,8 +39,9 @@ from rl.tasks import (
     episode_id,
     generate_episode,
 )
+from sim.catalog import CATEGORIES, VARIANTS
 from sim.config import WorldConfig
-from sim.scenes import resolve_scenes
+from sim.scenes import all_scene_names, resolve_scenes
 from sim.seeding import stable_rng
 from sim.world import World
 
@@ -56,10 +58,13 @@ def generate(
     resolution: int = 64,
     progress: bool = True,
     workers: int = 1,
+    progress_file: Path | None = None,
 ) -> tuple[list[EpisodeSpec], int]:
     """``count`` episodes of a task and split, and how many seeds were skipped.
 
-    The result does not depend on ``workers`` (processes evaluating candidate seeds).
+    The result does not depend on ``workers`` (processes evaluating candidate seeds). With
+    ``progress_file``, each candidate's outcome is appended to it as it comes, and a rerun with the
+    same settings goes on from the candidates it holds (a killed generation keeps what it made).
     """
     if task not in TASKS:
         raise UsageError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
@@ -73,13 +78,27 @@ def generate(
         ep_seed = int(stable_rng("rl-episode", seed, task, scene, index).integers(2**63 - 1))
         return task, scene, ep_seed, gen
 
-    episodes, skipped = [], 0
-    bar = tqdm(total=count, desc=f"{task} {split}", unit="ep", disable=not progress)
+    settings = {"task": task, "split": split, "scenes": scenes, "seed": seed, "generation": asdict(gen)}
+    episodes, skipped, k = _read_progress(progress_file, settings | {"resolution": resolution}, count)
+    log = _open_progress(progress_file, settings | {"resolution": resolution}) if progress_file else None
+    bar = tqdm(total=count, initial=min(len(episodes), count), desc=f"{task} {split}", unit="ep", disable=not progress)
     try:
-        results = _serial(candidate, resolution) if workers == 1 else _parallel(candidate, resolution, workers)
+        if workers == 1:
+            results = _serial(candidate, resolution, k, len(episodes))
+        else:
+            results = _parallel(candidate, resolution, workers, k)
         try:
             while len(episodes) < count:
                 spec = next(results)
+                if workers > 1 and spec is not None:  # generated with running number 0; give it its own
+                    placeholder = episode_id(spec.task, spec.scene, 0)
+                    if spec.episode_id != placeholder:
+                        raise RuntimeError(f"episode id {spec.episode_id!r}, expected {placeholder!r}")
+                    spec = replace(spec, episode_id=episode_id(spec.task, spec.scene, len(episodes)))
+                if log is not None:
+                    log.write(json.dumps({"k": k, "episode": None if spec is None else spec.to_json()}) + "\n")
+                    log.flush()
+                k += 1
                 if spec is None:
                     skipped += 1
                     if skipped > 20 * count + 100:
@@ -88,18 +107,63 @@ def generate(
                             + _why_none(task, gen)
                         )
                     continue
-                if workers > 1:  # generated with running number 0; give it its own
-                    placeholder = episode_id(spec.task, spec.scene, 0)
-                    if spec.episode_id != placeholder:
-                        raise RuntimeError(f"episode id {spec.episode_id!r}, expected {placeholder!r}")
-                    spec = replace(spec, episode_id=episode_id(spec.task, spec.scene, len(episodes)))
                 episodes.append(spec)
                 bar.update(1)
         finally:
             results.close()  # closes the World or terminates the pool
     finally:
         bar.close()
+        if log is not None:
+            log.close()
     return episodes, skipped
+
+
+def progress_path(out: Path, split: str) -> Path:
+    """Where rl.episodes keeps each candidate's outcome while it generates (hidden: never looks whole)."""
+    return out / f".{split}.progress.jsonl"
+
+
+def _read_progress(path: Path | None, settings: dict, count: int) -> tuple[list[EpisodeSpec], int, int]:
+    """(episodes, skipped, next candidate) that an interrupted generation with these settings left,
+    up to its ``count``-th episode."""
+    if path is None or not path.exists():
+        return [], 0, 0
+    lines = path.read_text().splitlines()
+    try:
+        header = json.loads(lines[0]) if lines else None
+    except json.JSONDecodeError:
+        header = None
+    if header != {"settings": settings}:
+        path.unlink()  # another generation's: start over
+        return [], 0, 0
+    episodes, skipped, k = [], 0, 0
+    for line in lines[1:]:
+        if len(episodes) >= count:
+            break
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            break  # the line a kill cut
+        if row.get("k") != k:
+            break
+        if row["episode"] is None:
+            skipped += 1
+        else:
+            episodes.append(EpisodeSpec.from_json(row["episode"]))
+        k += 1
+    print(f"{path}: going on from candidate {k} ({len(episodes)} episodes made before)")
+    _rewrite_progress(path, settings, lines[1 : k + 1])
+    return episodes, skipped, k
+
+
+def _rewrite_progress(path: Path, settings: dict, rows: list[str]) -> None:
+    write_text_atomic(path, "".join(line + "\n" for line in [json.dumps({"settings": settings}), *rows]))
+
+
+def _open_progress(path: Path, settings: dict):
+    if not path.exists():
+        _rewrite_progress(path, settings, [])
+    return open(path, "a")
 
 
 def _make_world(resolution: int) -> World:
@@ -108,11 +172,10 @@ def _make_world(resolution: int) -> World:
     return World(cfg)
 
 
-def _serial(candidate, resolution: int):
-    """Candidates k = 0, 1, 2, ... evaluated in this process; the running number is the real one."""
+def _serial(candidate, resolution: int, k: int = 0, made: int = 0):
+    """Candidates k, k + 1, ... evaluated in this process; the running number is the real one."""
     world = _make_world(resolution)
     try:
-        k, made = 0, 0
         while True:
             task, scene, ep_seed, gen = candidate(k)
             spec = generate_episode(task, world, scene, ep_seed, made, gen)
@@ -138,7 +201,7 @@ def _work(args) -> EpisodeSpec | None:
     return generate_episode(task, _world, scene, ep_seed, 0, gen)
 
 
-def _parallel(candidate, resolution: int, workers: int):
+def _parallel(candidate, resolution: int, workers: int, k: int = 0):
     """Candidates evaluated by a pool, yielded in k order.
 
     At most ``LOOKAHEAD * workers`` are in flight, so that the other workers go on
@@ -149,7 +212,7 @@ def _parallel(candidate, resolution: int, workers: int):
         workers, mp_context=mp.get_context("fork"), initializer=_init_worker, initargs=(resolution,)
     )
     try:
-        pending, k = deque(), 0
+        pending = deque()
         while True:
             while len(pending) < LOOKAHEAD * workers:
                 pending.append(pool.submit(_work, candidate(k)))
@@ -219,6 +282,8 @@ def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec
             episodes.append(parse_episode(line, f"{path}:{number}"))
             if task and episodes[-1].task != task:
                 raise UsageError(f"{path}:{number}: an episode of task {episodes[-1].task}, not {task}")
+    if not episodes:
+        raise UsageError(f"{path}: holds no episodes; make them with `python -m rl.episodes`")
     return episodes
 
 
@@ -250,7 +315,23 @@ def parse_episode(line: str, where: str) -> EpisodeSpec:
     for k, o in enumerate(objects):
         if not (isinstance(o, list) and len(o) == 5 and isinstance(o[0], str) and all(map(_number, o[1:]))):
             raise UsageError(f"{where}: objects[{k}] must be [category, variant, x, y, yaw], not {o!r}")
+    check_catalog(d, where)
     return EpisodeSpec.from_json(d)
+
+
+def check_catalog(d: dict, where: str) -> None:
+    """The scene, the object categories and variants, and the target object exist: a file naming others
+    (hand-edited, or from another catalog) is refused when loaded, not at the first reset of a worker."""
+    if d["scene"] not in (scenes := all_scene_names()):
+        raise UsageError(f"{where}: unknown scene {d['scene']!r}; the world has {scenes[0]} ... {scenes[-1]}")
+    for k, (category, variant, *_) in enumerate(d["objects"]):
+        if category not in CATEGORIES:
+            raise UsageError(f"{where}: objects[{k}]: unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
+        if variant not in VARIANTS:
+            raise UsageError(f"{where}: objects[{k}]: variant {variant!r}; valid: {', '.join(map(str, VARIANTS))}")
+    target = d.get("target_object", -1)
+    if d["task"] == "objplace" and not (isinstance(target, int) and 0 <= target < len(d["objects"])):
+        raise UsageError(f"{where}: target_object {target!r} is not an index into its {len(d['objects'])} objects")
 
 
 def _number(v) -> bool:
@@ -261,12 +342,35 @@ def _episodes_job(c: dict) -> None:
     task, split = c["task"]["name"], c["split"]
     count = PAPER_COUNTS.get(split, 100) if c["count"] is None else c["count"]
     gen = GenerationConfig(**c["generation"])
-    episodes, skipped = generate(
-        task, split, c["scenes"], count, c["seed"], gen, c["resolution"], c["progress"], c["workers"]
-    )
-    meta = {"task": task, "split": split, "scenes": c["scenes"], "seed": c["seed"], "skipped_seeds": skipped}
-    path = write(Path(c["out"]), split, episodes, meta | {"generation": asdict(gen)})
+    check_seed(c["seed"])
+    out = Path(c["out"])
+    check_writable(out)  # before any work: generating for an hour and then failing to write loses it
+    with own_folder(out):
+        episodes, skipped = generate(
+            task,
+            split,
+            c["scenes"],
+            count,
+            c["seed"],
+            gen,
+            c["resolution"],
+            c["progress"],
+            c["workers"],
+            progress_path(out, split),
+        )
+        meta = {"task": task, "split": split, "scenes": c["scenes"], "seed": c["seed"], "skipped_seeds": skipped}
+        path = write(out, split, episodes, meta | {"generation": asdict(gen)})
+        progress_path(out, split).unlink(missing_ok=True)
     print(f"wrote {len(episodes)} {task} {split} episodes to {path} ({skipped} seeds gave none)")
+
+
+def check_writable(out: Path) -> None:
+    """``out`` is a folder this process can write in, or can be made; one line saying why not."""
+    existing = next((p for p in [out, *out.parents] if p.exists()), Path("."))
+    if not existing.is_dir():
+        raise UsageError(f"out={out}: {existing} is a file, not a folder; name a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"out={out}: cannot write in {existing}; name a folder you can write in")
 
 
 main = hydra_command("episodes", _episodes_job)

@@ -26,7 +26,7 @@ from data.atomic import atomic_path, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
 from rl import checkpoint
-from rl.config import device_from
+from rl.config import check_seed, device_from
 from rl.env import InteractiveNavEnv
 from rl.episodes import load_episodes
 from rl.perception import MODES, LearnedMasks
@@ -208,6 +208,7 @@ def check_config(cfg: dict) -> None:
     for key in ("count", "batch"):
         if cfg[key] < 1:
             raise UsageError(f"{key}={cfg[key]!r}; must be an integer >= 1 (episodes)")
+    check_seed(cfg["seed"])
     if cfg["segmentation"] not in MODES:
         raise UsageError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
     if cfg["segmentation"] == "learned" and not Path(cfg["segmenter"]).exists():

@@ -71,13 +71,56 @@ def _interval_estimates(scores: dict, func, seed: int, reps: int | None = None) 
         np.random.set_state(saved)  # noqa: NPY002
 
 
+def probability_of_improvement_fast(
+    scores: np.ndarray, baseline: np.ndarray, seed: int = 0, reps: int | None = None
+) -> tuple[float, float, float]:
+    """rliable's probability of improvement of ``scores`` over ``baseline`` (runs x scenes) with its
+    95 % percentile interval, as ``_interval_estimates({..: (scores, baseline)},
+    metrics.probability_of_improvement, seed, reps)`` gives them, for all resamples at once.
+
+    Per scene rliable takes scipy's Mann-Whitney U of X against Y over n_x n_y, that is
+    P(X > Y) + P(X = Y) / 2 over all pairs of runs (0.5 where the two columns are equal, which this
+    formula gives too), and averages over scenes. Its StratifiedIndependentBootstrap draws, per resample,
+    ``np.random.choice(n_x, scores.shape)`` then ``np.random.choice(n_y, baseline.shape)`` from numpy's
+    global generator seeded with ``seed``: the same draws here, in the same order, the generator given
+    back as it was. A scene with a NaN among its drawn runs gives NaN, as scipy's does.
+    """
+    x, y = np.asarray(scores, dtype=np.float64), np.asarray(baseline, dtype=np.float64)
+    if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1] or not x.size or not y.size:
+        raise ValueError(f"score matrices of runs x the same scenes, not {x.shape} and {y.shape}")
+    (nx, scenes), ny = x.shape, y.shape[0]
+    reps = reps or BOOTSTRAP_REPS
+    saved = np.random.get_state()  # noqa: NPY002 (rliable's bootstrap draws from the global generator)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        draws = [(np.random.choice(nx, x.shape), np.random.choice(ny, y.shape)) for _ in range(reps)]  # noqa: NPY002
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+    ix = np.stack([d[0] for d in draws])  # (resamples, runs drawn, scenes): which run of X
+    iy = np.stack([d[1] for d in draws])
+    # cx[r, c, i]: how often run i of X is drawn in resample r for scene c
+    cx = (ix[..., None] == np.arange(nx)).sum(axis=1, dtype=np.float64)
+    cy = (iy[..., None] == np.arange(ny)).sum(axis=1, dtype=np.float64)
+    # wins[i, j, c]: run i of X against run j of Y on scene c
+    wins = (x[:, None, :] > y[None, :, :]) + 0.5 * (x[:, None, :] == y[None, :, :])
+    nan_x, nan_y = np.isnan(x), np.isnan(y)
+
+    def improvement(cx: np.ndarray, cy: np.ndarray) -> np.ndarray:
+        u = np.einsum("rci,ijc,rcj->rc", cx, wins, cy)  # U per resample and scene: integers and halves, exact
+        u[(cx * nan_x.T > 0).any(axis=2) | (cy * nan_y.T > 0).any(axis=2)] = np.nan
+        return (u / (nx * ny)).mean(axis=1)
+
+    point = improvement(np.ones((1, scenes, nx)), np.ones((1, scenes, ny)))[0]
+    alpha = (1.0 - 0.95) / 2  # arch's percentile interval, as rliable asks for it
+    low, high = np.percentile(improvement(cx, cy), [100 * alpha, 100 * (1.0 - alpha)])
+    return float(point), float(low), float(high)
+
+
 def p_improvement(scores: np.ndarray, baseline: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
     """rliable's probability that a run of ``scores`` beats a run of ``baseline`` (score matrices of
     runs x scenes), with its 95 % interval; one bootstrap per pair, so a pair gives the same numbers
     in every table that shows it."""
     from importlib.metadata import version
-
-    from rliable import metrics
 
     reps = min(P_IMPROVEMENT_REPS, BOOTSTRAP_REPS)
     digest = hashlib.sha256(repr((scores.shape, baseline.shape, seed, reps, version("rliable"))).encode())
@@ -85,8 +128,7 @@ def p_improvement(scores: np.ndarray, baseline: np.ndarray, seed: int = 0) -> tu
     digest.update(np.ascontiguousarray(baseline, dtype=np.float64).tobytes())
     key, cache = digest.hexdigest(), _read_cache()
     if key not in cache:
-        point, ci = _interval_estimates({"pair": (scores, baseline)}, metrics.probability_of_improvement, seed, reps)
-        cache[key] = [float(np.ravel(point["pair"])[0]), *map(float, np.ravel(ci["pair"])[:2])]
+        cache[key] = list(probability_of_improvement_fast(scores, baseline, seed, reps))
         if P_IMPROVEMENT_CACHE is not None:
             P_IMPROVEMENT_CACHE.parent.mkdir(parents=True, exist_ok=True)
             write_json_atomic(P_IMPROVEMENT_CACHE, cache)

@@ -15,6 +15,9 @@ RENDERERS = ("tiny", "egl")
 PUSH_MODES = ("mass_scaled", "force")
 
 
+MIN_RESOLUTION, MAX_RESOLUTION = 16, 1024  # pixels a side
+
+
 @dataclass
 class CameraConfig:
     resolution: int = 224  # square images, as in the paper
@@ -77,8 +80,15 @@ class WorldConfig:
             raise UsageError(f"camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
         if self.actions.push_mode not in PUSH_MODES:
             raise UsageError(f"actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}")
-        if self.camera.resolution < 16:
-            raise UsageError(f"camera.resolution={self.camera.resolution} is too small; use 16 or more")
+        if not MIN_RESOLUTION <= self.camera.resolution <= MAX_RESOLUTION:
+            raise UsageError(
+                f"camera.resolution={self.camera.resolution}; must be {MIN_RESOLUTION} to {MAX_RESOLUTION} pixels "
+                "(beyond that a frame buffer, a shard's rows and a rollout's images outgrow this machine's memory)"
+            )
+        if not 0 < self.camera.fov_deg < 180:
+            raise UsageError(f"camera.fov_deg={self.camera.fov_deg}; must be in (0, 180) degrees (the paper: 90)")
+        if not 0 < self.camera.near_m < self.camera.far_m:
+            raise UsageError(f"camera.near_m={self.camera.near_m}, far_m={self.camera.far_m}; need 0 < near_m < far_m")
         if abs(self.actions.move_m - self.grid_m) > 1e-9:
             raise UsageError(
                 f"actions.move_m={self.actions.move_m} must equal grid_m={self.grid_m} so the agent stays on grid cells"

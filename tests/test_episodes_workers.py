@@ -1,6 +1,8 @@
 """rl.episodes.generate gives the same episodes with any number of worker processes."""
 
+import json
 import multiprocessing as mp
+import os
 
 import pytest
 
@@ -48,7 +50,6 @@ def test_an_error_in_a_worker_reaches_the_caller(monkeypatch):
 
 
 def test_a_killed_worker_breaks_the_run_instead_of_hanging_it(monkeypatch):
-    import os
     import signal
     import time
 
@@ -78,3 +79,42 @@ def test_an_episode_that_would_not_reload_is_skipped():
         with pytest.raises(ValueError, match="not free floor"):
             load_episode(world, raw)
         assert generate_episode("objplace", world, "bedroom_13", seed, 0, gen) is None
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_killed_generation_goes_on_from_what_it_made(tmp_path, monkeypatch, workers):
+    """Each candidate's outcome goes to the progress file as it comes; a rerun reads it back and
+    generates only the rest: the same episodes and skipped count as one uninterrupted run."""
+    whole, whole_skipped = _generate(1)
+    progress = tmp_path / ".train.progress.jsonl"
+    calls, real = [], episodes.generate_episode
+
+    def dies_after_five(*args):
+        calls.append(1)
+        if len(calls) > 5:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(episodes, "generate_episode", dies_after_five)
+    with pytest.raises(KeyboardInterrupt):
+        generate("obsnav", "train", "bedrooms", 8, 0, GEN, 32, False, 1, progress)
+    monkeypatch.undo()
+    assert len(progress.read_text().splitlines()) == 1 + 5  # the header and five candidates
+    with open(progress, "a") as f:
+        f.write('{"k": 5, "episo')  # a line a kill cut
+    again, skipped = generate("obsnav", "train", "bedrooms", 8, 0, GEN, 32, False, workers, progress)
+    assert again == whole and skipped == whole_skipped
+    other = GenerationConfig(min_distance_m=1.5, max_distance_m=3.0, search_depth=1, search_cells=2)
+    generate("obsnav", "train", "bedrooms", 1, 0, other, 32, False, 1, progress)  # other settings: starts over
+    assert json.loads(progress.read_text().splitlines()[0])["settings"]["generation"]["min_distance_m"] == 1.5
+
+
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path):
+    from cli import UsageError
+    from rl.episodes import check_writable
+
+    (tmp_path / "file").write_text("")
+    for out in (tmp_path / "file", tmp_path / "file" / "episodes"):
+        with pytest.raises(UsageError, match=r"out=.*: .*file is a file, not a folder"):
+            check_writable(out)
+    check_writable(tmp_path / "new" / "episodes")  # made on the way: fine

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import io
-import zipfile
 from pathlib import Path
 
 import torch
@@ -26,6 +25,7 @@ from lightning.pytorch.utilities.rank_zero import rank_zero_only
 
 from cli import UsageError
 from data.atomic import atomic_path, write_text_atomic
+from data.torch_file import TorchFileError, load_torch_file
 
 ROWS_KEY = "metrics_csv_rows"  # in a checkpoint: how many metrics.csv rows were logged before it
 
@@ -53,19 +53,13 @@ def read_resume_checkpoint(path: Path) -> dict:
     would silently drop the epochs after it, starting over would silently drop
     the run. The error says how to do either.
     """
-    try:
-        with zipfile.ZipFile(path) as archive:
-            bad = archive.testzip()  # torch.load itself checks no CRC: flipped bytes would load
-        if bad is not None:
-            raise zipfile.BadZipFile(f"bad CRC-32 in {bad.split('/', 1)[-1]}")
-        # as Lightning loads it to resume (weights_only=False): nothing refused that it would accept
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # zipfile, pickle and torch raise many kinds; each means a damaged file
-        reason = str(err).splitlines()[0].split(". ")[0] if str(err) else type(err).__name__
-        fix = f"to start over, delete the run folder {path.parent.parent}"
-        if path.with_name("best.ckpt").exists():
-            fix += f"; to resume from the best epoch instead, copy best.ckpt over {path.name}"
-        raise CheckpointError(f"{path}: truncated or corrupt checkpoint ({reason}); {fix}") from None
+    fix = f"to start over, delete the run folder {path.parent.parent}"
+    if path.with_name("best.ckpt").exists():
+        fix += f"; to resume from the best epoch instead, copy best.ckpt over {path.name}"
+    try:  # as Lightning loads it to resume (weights_only=False): nothing refused that it would accept
+        return load_torch_file(path, fix)
+    except TorchFileError as err:
+        raise CheckpointError(str(err).replace("truncated or corrupt (", "truncated or corrupt checkpoint (")) from None
 
 
 class MetricsCSV(Logger):
