@@ -3,8 +3,9 @@ rl.results.probability_of_improvement_fast (all resamples at once), and of a col
 
     OMP_NUM_THREADS=1 python bench/report_speed.py [--suite results/objplace_ahead_small] [--no-report]
 
-First, for one pair of the suite's committed records (the table's: each method's SR against PPO's, the
-first such pair), the seconds of the old computation (``_interval_estimates`` with rliable's
+First, for one pair of the suite's committed records (the table's: a method's SR against PPO's, the
+first such pair), and for a pair with a real interval (that method against itself, its runs and scenes
+turned round), the seconds of the old computation (``_interval_estimates`` with rliable's
 ``metrics.probability_of_improvement``) and of the new one at ``BOOTSTRAP_REPS`` resamples, their
 ratio, and whether their (point, low, high) are equal. Then ``python -m rl.report SUITE`` cold, once
 with the new computation and once with the old one patched back in: each on a copy of the suite in a
@@ -26,9 +27,13 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
+# Run as a script, this file's folder comes first on sys.path and bench/rl.py would shadow the `rl`
+# package; take the folder out.
+sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-import rl.results as R
+import numpy as np  # noqa: E402
+
+import rl.results as R  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -86,13 +91,17 @@ def main() -> int:
     baseline = "rgbd" if "rgbd" in records else sorted(records)[0]
     method = next(m for m in sorted(records) if m != baseline)
     x, y = R.score_matrix(records[method], "success"), R.score_matrix(records[baseline], "success")
-    print(f"pair: {method} vs {baseline}, SR, score matrices {x.shape} and {y.shape}, {args.reps} resamples")
-    old_s, old_out = timed(old, x, y, 0, args.reps)
-    new_s, new_out = timed(R.probability_of_improvement_fast, x, y, 0, args.reps)
-    diff = float(np.max(np.abs(np.subtract(old_out, new_out))))
-    print(f"old (rliable, Mann-Whitney per scene per resample): {old_s:.2f} s -> {old_out}")
-    print(f"new (probability_of_improvement_fast):             {new_s:.3f} s -> {new_out}")
-    print(f"speed-up: {old_s / new_s:.0f} x; equal: {diff <= 1e-9} (max abs difference {diff:.3g})")
+    pairs = {f"{method} vs {baseline}, SR": (x, y)}
+    # the committed pairs may lie wholly on one side (P = 0 or 1, no spread): one with a real interval too
+    pairs[f"{method} vs itself with runs and scenes turned round, SR"] = (x, x[::-1, ::-1])
+    for name, (x, y) in pairs.items():
+        print(f"pair: {name}, score matrices {x.shape} and {y.shape}, {args.reps} resamples")
+        old_s, old_out = timed(old, x, y, 0, args.reps)
+        new_s, new_out = timed(R.probability_of_improvement_fast, x, y, 0, args.reps)
+        diff = float(np.max(np.abs(np.subtract(old_out, new_out))))
+        print(f"  old (rliable, Mann-Whitney per scene per resample): {old_s:.2f} s -> {old_out}")
+        print(f"  new (probability_of_improvement_fast):             {new_s:.3f} s -> {new_out}")
+        print(f"  speed-up: {old_s / new_s:.0f} x; equal: {diff <= 1e-9} (max abs difference {diff:.3g})")
 
     if not args.no_report:
         with tempfile.TemporaryDirectory() as tmp:

@@ -204,7 +204,9 @@ def renew_generated_block(readme_path: Path, key: str, text: str) -> bool:
     if old is None:
         return False
     start = f"<!-- {key} -->\n"
-    readme_path.write_text(readme.replace(start + old, start + text, 1))
+    from data.atomic import write_text_atomic  # lazy: cli sits below data; only this helper writes
+
+    write_text_atomic(readme_path, readme.replace(start + old, start + text, 1))
     return True
 
 

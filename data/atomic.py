@@ -51,11 +51,46 @@ def write_text_atomic(final: str | Path, text: str) -> None:
         Path(tmp).write_text(text)
 
 
+def write_bytes_atomic(final: str | Path, data: bytes) -> None:
+    with atomic_path(final) as tmp:
+        Path(tmp).write_bytes(data)
+
+
+def write_image_atomic(final: str | Path, bgr) -> None:
+    """An image (BGR, as OpenCV has it) in the format its suffix names, written atomically."""
+    import cv2
+
+    ok, encoded = cv2.imencode(Path(final).suffix or ".png", bgr)
+    if not ok:
+        raise UsageError(f"{final}: OpenCV cannot write {Path(final).suffix!r} images; use .png or .jpg")
+    write_bytes_atomic(final, encoded.tobytes())
+
+
+def save_figure_atomic(fig, final: str | Path, dpi: int = 110) -> None:
+    """A matplotlib figure in the format its suffix names, written atomically; the figure is closed."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(final) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=Path(final).suffix.lstrip(".") or "png")
+    plt.close(fig)
+
+
 def write_json_atomic(final: str | Path, obj) -> None:
     """``obj`` as strict JSON (no NaN or infinity: a ValueError names the field), written atomically."""
     if (where := non_finite(obj)) is not None:
         raise UsageError(f"{final}: {where} is {_at(obj, where)}, not a finite number; nothing was written")
     write_text_atomic(final, json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n")
+
+
+def finite_or_none(obj):
+    """A copy of a JSON-like object with every NaN and infinity as None (null): strict JSON."""
+    if isinstance(obj, float):
+        return obj if obj == obj and obj not in (float("inf"), float("-inf")) else None
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_none(v) for v in obj]
+    return obj
 
 
 def non_finite(obj, path: str = "") -> str | None:

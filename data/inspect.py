@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from cli import UsageError, run_main
+from data.atomic import write_image_atomic
 from data.readers import iter_shard, load_manifest, shard_files
 from sim.actions import Action
 from sim.camera import Intrinsics, project
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     print(summary(root))
     sheet = sample_sheet(root, args.count, args.seed)
     out = Path(args.out) if args.out else root / "samples.png"
-    cv2.imwrite(str(out), sheet[..., ::-1])
+    write_image_atomic(out, sheet[..., ::-1])
     print(f"wrote {out}")
     return 0
 

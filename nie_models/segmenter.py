@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cli import UsageError
+from data.atomic import atomic_path
 from data.torch_file import load_torch_file
 from nie_models.encoders import DEPTH_SCALE_M
 from nie_models.keypoints import category_map
@@ -120,10 +121,9 @@ def category_targets(batch: dict) -> torch.Tensor:
 
 def save_segmenter(model: Segmenter, path: str | Path, **meta) -> None:
     """Weights, config and ``meta`` (resolution, dataset, metrics) in one file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     blob = {"format": FORMAT, "config": asdict(model.config), "classes": CLASS_NAMES, **meta}
-    torch.save(blob | {"state_dict": model.state_dict()}, path)
+    with atomic_path(path) as tmp:  # a killed export leaves the old file, never a torn one
+        torch.save(blob | {"state_dict": model.state_dict()}, tmp)
 
 
 def load_segmenter(path: str | Path, map_location="cpu") -> tuple[Segmenter, dict]:

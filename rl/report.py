@@ -20,6 +20,7 @@ import matplotlib
 import numpy as np
 
 from cli import generated_block, renew_generated_block, run_main
+from data.atomic import finite_or_none, save_figure_atomic, write_json_atomic, write_text_atomic
 from nie_models import zoo
 from rl.config import config_group
 from rl.results import RANDOM
@@ -119,13 +120,7 @@ def _plot(runs: dict[str, list[tuple]], out: Path, title: str) -> None:
     save_figure(fig, out)
 
 
-def save_figure(fig, out: Path, dpi: int = 110) -> None:
-    """``fig`` as ``out`` (its suffix names the format), written atomically; the figure is closed."""
-    from data.atomic import atomic_path
-
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=dpi, format=Path(out).suffix.lstrip(".") or "png")
-    plt.close(fig)
+save_figure = save_figure_atomic
 
 
 DIAGNOSTIC_PANELS = (  # (title, columns, log scale)
@@ -214,7 +209,7 @@ def write_tables(table: dict, out: Path, split: str) -> str:
         rows.append([method_label(m), *cells])
     text = "\n".join(lines) + "\n"
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"table_{split}.md").write_text(text)
+    write_text_atomic(out / f"table_{split}.md", text)
     with open(out / f"table_{split}.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["method", *[f"{t}_{k}" for t in tasks for k in ("sr", "fdt", "spl", "runs")]])
@@ -268,8 +263,8 @@ def suite_report(folder: Path) -> str:
     from rl.results import load_records
 
     text, summaries = suite_tables(folder)
-    (folder / "README.md").write_text(text)
-    (folder / "summary.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
+    write_text_atomic(folder / "README.md", text)
+    write_json_atomic(folder / "summary.json", finite_or_none(summaries))  # strict JSON: no NaN
     records = load_records(folder)
     curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")

@@ -2,6 +2,7 @@
 and bad inputs (a damaged last.ckpt, a file for data=) are one-line errors with exit code 2."""
 
 import csv
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import train_nie.__main__ as cli
-from cli import CONF_DIR
+from cli import CONF_DIR, UsageError
 from collect.config import collect_config
 from collect.run import collect
 from train_nie.plots import loss_curves
@@ -163,3 +164,44 @@ def test_last_ckpt_is_renewed_every_epoch_even_without_a_better_val_loss(dataset
     last = torch.load(out / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
     best = torch.load(out / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)
     assert (last["epoch"], best["epoch"]) == (2, 0)
+
+
+def test_a_run_folder_resumes_only_its_own_run(dataset, tmp_path):
+    out = tmp_path / "run"
+    train(dataset, out, 1)
+    with pytest.raises(UsageError, match=r"out=.* already holds 1 epochs, beyond max_epochs=0: ask for max_epochs>=1"):
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+            cfg = compose(
+                "train_nie", [*overrides(dataset, out, 1)[:3], "max_epochs=0", *overrides(dataset, out, 1)[4:]]
+            )
+        cli.train(OmegaConf.to_container(cfg, resolve=True))
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("train_nie", [*overrides(dataset, out, 2), "lr=0.01", "seed=3"])
+    with pytest.raises(
+        UsageError, match=r"out=.* holds a run made with seed=0, not 3; lr=0.001, not 0.01: use another"
+    ):
+        cli.train(OmegaConf.to_container(cfg, resolve=True))
+    other = tmp_path / "other_dataset"
+    shutil.copytree(dataset, other)
+    manifest = json.loads((other / "manifest.json").read_text())
+    manifest["fingerprint"] = "f" * 64  # another dataset's (a folder of the same name elsewhere)
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("train_nie", [f"data={other}", *overrides(dataset, out, 2)[1:]])
+    with pytest.raises(UsageError, match=r"holds a run made with dataset .*ds \(fingerprint .*\), not .*other_dataset"):
+        cli.train(OmegaConf.to_container(cfg, resolve=True))
+
+
+def test_a_killed_export_leaves_no_torn_engine(dataset, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    train(dataset, out, 1)
+    before = (out / "exported.pt").read_bytes()
+
+    def dies_halfway(obj, path, *a, **kw):
+        Path(path).write_bytes(b"PK\x03\x04 torn")  # what a kill leaves of the temporary
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli.torch, "save", dies_halfway)
+    with pytest.raises(KeyboardInterrupt):
+        train(dataset, out, 2)
+    assert (out / "exported.pt").read_bytes() == before and not list(out.glob(".*.tmp"))

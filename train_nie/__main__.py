@@ -11,8 +11,6 @@ also copied to ``export`` (default ``checkpoints/nie/pretrained.pt``, where
 
 from __future__ import annotations
 
-import json
-import shutil
 from pathlib import Path
 
 import lightning as L
@@ -22,24 +20,29 @@ from lightning.pytorch.loggers import TensorBoardLogger
 
 import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml composes)
 from cli import UsageError, hydra_command
-from data.atomic import remove_stale_temporaries
+from data.atomic import atomic_path, write_json_atomic
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
-from training.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint
+from training.resume import AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV
+from training.run_folder import RunFolder, resumable_run
+
+# the settings that change what is learnt: a run folder resumes only a run made with the same ones
+RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "nie")
 
 
 def train(cfg: dict) -> dict:
     data = Path(cfg["data"])
     manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
-    out = Path(cfg["out"])
-    last = out / "checkpoints" / "last.ckpt"
-    resume = last.exists() and cfg["resume"]
-    # metrics.csv rows logged before that checkpoint (0 for one saved before they were counted)
-    keep_rows = read_resume_checkpoint(last).get(ROWS_KEY, 0) if resume else 0
-    out.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out / "checkpoints")  # of a save that was killed
+    with resumable_run(cfg, manifest, RESULT_KEYS) as run:
+        return _fit(cfg, data, manifest, run)
+
+
+def _fit(cfg: dict, data: Path, manifest: dict, run: RunFolder) -> dict:
+    out, last, resume, keep_rows = run.out, run.last, run.resume, run.keep_rows
+    if cfg["torch_threads"]:
+        torch.set_num_threads(cfg["torch_threads"])
     L.seed_everything(cfg["seed"], workers=True)
     dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
     dm.setup()
@@ -67,7 +70,7 @@ def train(cfg: dict) -> dict:
     metrics = {}
     if len(dm.datasets["test"]):
         metrics = {k: float(v) for k, v in trainer.test(model, dm, verbose=False)[0].items()}
-    (out / "test_metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    write_json_atomic(out / "test_metrics.json", metrics)
     if trainer.is_global_zero:
         loss_curves(metrics_log.path, out / "loss_curves.png")
         split = "test" if len(dm.datasets["test"]) else "val"
@@ -75,10 +78,9 @@ def train(cfg: dict) -> dict:
         if samples:
             keypoint_figure(samples, out / "keypoints.png")
         export = model.export() | {"dataset": str(data), "dataset_fingerprint": manifest["fingerprint"]}
-        torch.save(export, out / "nie.pt")
-        if cfg["export"]:
-            Path(cfg["export"]).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(out / "nie.pt", cfg["export"])
+        for path in [out / "nie.pt"] + ([Path(cfg["export"])] if cfg["export"] else []):
+            with atomic_path(path) as tmp:  # a killed export leaves the old file, never a torn one
+                torch.save(export, tmp)
     return metrics
 
 

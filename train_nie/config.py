@@ -51,6 +51,7 @@ class TrainNIEConfig:
     lr: float = 0.001
     weight_decay: float = 0.0
     resume: bool = True  # continue from out/checkpoints/last.ckpt if it is there
+    torch_threads: int | None = None  # e.g. 1 when several jobs share the cores (35 min beside others, 3 alone)
     nie: NIEConfig = field(default_factory=NIEConfig)  # nie.use_visual=false: the paper's "NIE w/o VO"
     trainer: dict[str, Any] = field(default_factory=_trainer_defaults)
     plots: PlotsConfig = field(default_factory=PlotsConfig)

@@ -27,6 +27,7 @@ import torch
 
 import train_nie.config  # noqa: F401  (registers the schema conf/eval_nie.yaml composes)
 from cli import UsageError, hydra_command
+from data.atomic import write_text_atomic
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.keypoints import extract_keypoints, keypoints_from_categories
 from nie_models.nie import nie_loss
@@ -154,7 +155,7 @@ def evaluate_splits(cfg: dict) -> None:
             text = markdown(table, split, masks)
             print(text)
             out.mkdir(parents=True, exist_ok=True)
-            (out / f"eval_{split}{suffix}.md").write_text(text)
+            write_text_atomic(out / f"eval_{split}{suffix}.md", text)
             with open(out / f"eval_{split}{suffix}.csv", "w", newline="") as f:
                 w = csv.writer(f)
                 w.writerow(["actions", "transitions", "slots", *PREDICTORS])
@@ -170,7 +171,7 @@ def write_rollout(module: NIEPretraining, ds: TransitionDataset, steps: int, bat
     table = open_loop.rollout_errors(module, ds, steps, batch_size)
     text = open_loop.markdown(table, split)
     print(text)
-    (out / f"eval_{split}_rollout.md").write_text(text)
+    write_text_atomic(out / f"eval_{split}_rollout.md", text)
     with open(out / f"eval_{split}_rollout.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["k", *open_loop.PREDICTORS])

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 from cli import UsageError, renew_generated_block
+from data.atomic import save_figure_atomic, write_text_atomic
 
 REFERENCE_LABELS = {"static": "static (nothing moves)", "egomotion": "ego-motion only (true camera motion)"}
 SPLIT_NAMES = {"val": "val (unseen scenes, seen variants 1-4)", "test": "test (unseen scenes, unseen variant 5)"}
@@ -134,16 +135,15 @@ def plot(records: list[dict], out: Path) -> None:
     axes[0][0].set_ylabel("keypoint L1 (m)")
     axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure_atomic(fig, out, dpi=110)
 
 
 def write_report(folder: Path, readme: Path = Path("README.md")) -> str:
     folder = Path(folder)
     records = load_records(folder)
     text = tables(records)
-    (folder / "README.md").write_text(
-        f"# Dynamics leaderboard\n\n![open-loop error against k](open_loop.png)\n\n{text}"
+    write_text_atomic(
+        folder / "README.md", f"# Dynamics leaderboard\n\n![open-loop error against k](open_loop.png)\n\n{text}"
     )
     plot(records, folder / "open_loop.png")
     if readme.exists():

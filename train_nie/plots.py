@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from data.atomic import save_figure_atomic, write_image_atomic
 from sim.actions import Action  # noqa: E402
 from sim.camera import Intrinsics, project  # noqa: E402
 from sim.catalog import CATEGORIES  # noqa: E402
@@ -48,8 +49,7 @@ def loss_curves(metrics_csv: Path, out: Path) -> dict[str, tuple]:
     ax.legend()
     ax.set_title("NIE pretraining")
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    save_figure_atomic(fig, out, dpi=120)
     return drawn
 
 
@@ -97,7 +97,7 @@ def keypoint_figure(samples: list[dict], out: Path, size: int = 224) -> None:
         1,
     )
     sheet = np.vstack([legend, *tiles])
-    cv2.imwrite(str(out), sheet[..., ::-1])
+    write_image_atomic(out, sheet[..., ::-1])
 
 
 @torch.no_grad()
@@ -166,5 +166,4 @@ def rollout_plot(table: dict, out: Path, title: str = "") -> None:
     ax.set_title(title, fontsize=9)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    save_figure_atomic(fig, out, dpi=120)

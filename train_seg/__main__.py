@@ -13,7 +13,6 @@ also copied to ``export`` (default ``checkpoints/seg/segmenter.pt``).
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import lightning as L
@@ -22,25 +21,28 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 
 import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
 from cli import UsageError, hydra_command
-from data.atomic import remove_stale_temporaries
+from data.atomic import write_text_atomic
 from data.readers import load_manifest
 from nie_models.segmenter import save_segmenter
 from train_seg.data import SegmentationData
 from train_seg.module import SegmenterTraining
 from train_seg.report import markdown_table, summarise, write_json
-from training.resume import ROWS_KEY, AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV, read_resume_checkpoint
+from training.resume import AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV
+from training.run_folder import RunFolder, resumable_run
+
+# the settings that change what is learnt: a run folder resumes only a run made with the same ones
+RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "model", "dice_weight", "shuffle_window")
 
 
 def train(cfg: dict) -> dict:
     data = Path(cfg["data"])
     manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
-    out = Path(cfg["out"])
-    last = out / "checkpoints" / "last.ckpt"
-    resume = last.exists() and cfg["resume"]
-    # metrics.csv rows logged before that checkpoint (a damaged one is refused here, in one line)
-    keep_rows = read_resume_checkpoint(last).get(ROWS_KEY, 0) if resume else 0
-    out.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out / "checkpoints")  # of a save that was killed
+    with resumable_run(cfg, manifest, RESULT_KEYS) as run:
+        return _fit(cfg, data, manifest, run)
+
+
+def _fit(cfg: dict, data: Path, manifest: dict, run: RunFolder) -> dict:
+    out, last, resume, keep_rows = run.out, run.last, run.resume, run.keep_rows
     if cfg["torch_threads"]:
         torch.set_num_threads(cfg["torch_threads"])
     L.seed_everything(cfg["seed"], workers=True)
@@ -72,13 +74,11 @@ def train(cfg: dict) -> dict:
         trainer.test(model, dm, verbose=False)
         record |= summarise(model.test_report)
         write_json(record, out / "test_metrics.json")
-        (out / "test_metrics.md").write_text(markdown_table(record, f"Segmenter, test split of {data.name}"))
+        write_text_atomic(out / "test_metrics.md", markdown_table(record, f"Segmenter, test split of {data.name}"))
     if trainer.is_global_zero:
         meta = {"resolution": resolution, "dataset": str(data), "dataset_fingerprint": manifest["fingerprint"]}
-        save_segmenter(model.segmenter, out / "segmenter.pt", **meta, metrics=record)
-        if cfg["export"]:
-            Path(cfg["export"]).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(out / "segmenter.pt", cfg["export"])
+        for path in [out / "segmenter.pt"] + ([Path(cfg["export"])] if cfg["export"] else []):
+            save_segmenter(model.segmenter, path, **meta, metrics=record)  # each written atomically
     return record
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import torch
 
 from cli import UsageError, run_main
+from data.atomic import write_text_atomic
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.segmenter import CLASS_NAMES, category_targets, load_segmenter, predict_categories
 from train_seg.module import iou_metric
@@ -51,7 +52,7 @@ def main() -> None:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         write_json(record, out / f"{args.split}_metrics.json")
-        (out / f"{args.split}_metrics.md").write_text(table)
+        write_text_atomic(out / f"{args.split}_metrics.md", table)
 
 
 if __name__ == "__main__":

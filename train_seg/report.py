@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+from data.atomic import write_text_atomic
 from nie_models.segmenter import CLASS_NAMES
 
 
@@ -30,7 +31,7 @@ def _no_nan(v):
 
 def write_json(record: dict, path: Path) -> None:
     """JSON has no NaN: an undefined IoU (class neither present nor predicted) becomes null."""
-    path.write_text(json.dumps(_no_nan(record), indent=2) + "\n")
+    write_text_atomic(path, json.dumps(_no_nan(record), indent=2) + "\n")
 
 
 def markdown_table(record: dict, title: str = "Segmenter, test split") -> str:
