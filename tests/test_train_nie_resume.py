@@ -197,7 +197,11 @@ def test_a_killed_export_leaves_no_torn_engine(dataset, tmp_path, monkeypatch):
     train(dataset, out, 1)
     before = (out / "exported.pt").read_bytes()
 
+    real = torch.save
+
     def dies_halfway(obj, path, *a, **kw):
+        if ".nie.pt." not in str(path):  # Lightning's checkpoints save as usual
+            return real(obj, path, *a, **kw)
         Path(path).write_bytes(b"PK\x03\x04 torn")  # what a kill leaves of the temporary
         raise KeyboardInterrupt
 
