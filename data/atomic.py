@@ -195,19 +195,40 @@ LOCK_NAME = ".lock"
 
 
 @contextlib.contextmanager
-def own_folder(folder: str | Path, setting: str = "out"):
+def own_folder(folder: str | Path, setting: str = "out", lock: str = LOCK_NAME, clean: bool = True):
     """Hold ``folder``'s lock for a whole command (one writer per run folder), and remove the stale
     temporaries of dead writers in it; a second process gets ``FolderInUse`` naming the holder's pid.
+    ``lock``: the lock file's name, for commands that may share a folder with another kind (rl.eval
+    beside a training run).
     The lock is the kernel's flock: it goes with its holder, killed or not, and the next one takes it."""
     folder = Path(folder)
-    with try_lock(folder / LOCK_NAME) as held:
+    with try_lock(folder / lock) as held:
         if not held:
             raise FolderInUse(
-                f"{setting}={folder} is in use by pid {lock_holder(folder / LOCK_NAME) or '?'}: wait for it to "
+                f"{setting}={folder} is in use by pid {lock_holder(folder / lock) or '?'}: wait for it to "
                 f"finish, stop it, or use another {setting}="
             )
-        remove_stale_temporaries(folder)
+        if clean:  # (not where another command may be writing beside this one)
+            remove_stale_temporaries(folder)
         yield folder
+
+
+def held_by(path: str | Path) -> int | None:
+    """The pid of the live process holding the lock file ``path`` (0 if it wrote none), None if nobody
+    holds it. Only looks: takes nothing, removes nothing."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return lock_holder(Path(path)) or 0
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
 
 
 def lock_holder(path: Path) -> int | None:

@@ -10,6 +10,7 @@ import json
 from collections.abc import Iterator
 from pathlib import Path
 
+from data.atomic import held_by
 from data.errors import DatasetError, ShardError
 from data.mcap_io import iter_mcap_records
 from data.parquet_io import ParquetShard
@@ -39,6 +40,12 @@ def load_manifest(root: str | Path) -> dict:
     try:
         manifest = json.loads(path.read_text())
     except FileNotFoundError:
+        if pids := collectors(root):
+            raise DatasetError(
+                root,
+                f"being collected by pid {', '.join(map(str, pids))} (no {MANIFEST} until every shard is done)",
+                "wait for it to finish",
+            ) from None
         raise FileNotFoundError(
             f"{root} has no {MANIFEST}: it is not a finished dataset; rerun the collect command that made it"
         ) from None
@@ -47,6 +54,12 @@ def load_manifest(root: str | Path) -> dict:
     if not isinstance(manifest, dict) or not isinstance(manifest.get("shards"), list):
         raise DatasetError(path, "corrupt (no list of shards)")
     return manifest
+
+
+def collectors(root: Path) -> list[int]:
+    """The pids of the collectors working on a dataset now (each holds its shard's lock)."""
+    held = (held_by(lock) for lock in sorted((root / "shards").glob(".shard-*.lock")))
+    return sorted({pid for pid in held if pid is not None})
 
 
 def shard_files(root: str | Path, fmt: str) -> list[Path]:

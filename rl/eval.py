@@ -20,9 +20,9 @@ import cv2
 import numpy as np
 import torch
 
-from cli import UsageError, hydra_command
+from cli import UsageError, fail, hydra_command
 from cli.platform_info import platform_info
-from data.atomic import atomic_path, write_json_atomic
+from data.atomic import atomic_path, own_folder, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
 from rl import checkpoint
@@ -248,6 +248,12 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
         InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **needs) for _ in range(n)
     ]
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
+    # one evaluation writing into a folder at a time (its own lock: a run still training may be tested)
+    with own_folder(run, "run" if cfg["run"] != "random" else "out", lock=".eval.lock", clean=False):
+        return _evaluate_into(cfg, policy, envs, run, path, device)
+
+
+def _evaluate_into(cfg: dict, policy, envs: list, run: Path, path, device) -> tuple[dict, Path]:
     learned = cfg["segmentation"] == "learned"
     masks = LearnedMasks(cfg["segmenter"], envs[0].world.config.actions.reach_m, device) if learned else None
     rung = f"_step{cfg['rung']}" if cfg["rung"] is not None else ""  # beside the final policy's files
@@ -257,7 +263,7 @@ def run_eval(cfg: dict) -> tuple[dict, Path]:
     finally:
         for env in envs:
             env.close()
-    result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run), "batch": n}
+    result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run), "batch": len(envs)}
     result["platform"] = platform_info()
     result |= {"segmentation": cfg["segmentation"]} | ({"segmenter": cfg["segmenter"]} if learned else {})
     if cfg["rung"] is not None:
@@ -282,7 +288,23 @@ def _eval_job(cfg: dict) -> None:
         print(f"wrote {path} and {cfg['videos']} videos in {path.parent / 'videos'}")
 
 
-main = hydra_command("rl_eval", _eval_job)
+RANDOM_ONLY = ("task", "resolution", "out")  # settings of run=random: a trained run has its own
+
+
+def _check_argv(argv: list[str]) -> list[str]:
+    """``task=``, ``resolution=`` and ``out=`` with a trained run would be ignored without a word (it knows
+    its task and size, and writes into its own folder): refused in one line."""
+    run = next((a.partition("=")[2] for a in argv if a.startswith("run=")), None)
+    given = [a.partition("=")[0] for a in argv if a.partition("=")[0].lstrip("+") in RANDOM_ONLY]
+    if run not in (None, "random") and given:
+        fail(
+            f"{given[0]}= is for run=random only: {run} was trained with its own (rl.eval tests it as trained "
+            "and writes into its folder); drop it"
+        )
+    return argv
+
+
+main = hydra_command("rl_eval", _eval_job, rewrite_argv=_check_argv)
 
 if __name__ == "__main__":
     main()

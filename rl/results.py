@@ -40,11 +40,30 @@ def load_records(folder: str | Path) -> dict[str, list[dict]]:
     folder = Path(folder)
     records: dict[str, list[dict]] = {}
     for path in sorted(folder.glob("*/seed*.json")):
-        record = json.loads(path.read_text())
-        records.setdefault(record["method"], []).append(record)
+        records.setdefault((record := read_record(path))["method"], []).append(record)
     if not records:
         raise FileNotFoundError(f"{folder}: no <method>/seed<k>.json records; run `python -m rl.suite` first")
     return records
+
+
+def read_record(path: Path) -> dict:
+    """One record, strict: a truncated file or a NaN in it is one line naming the file (and field)."""
+    from cli import UsageError
+    from data.atomic import finite_or_none, non_finite
+
+    fix = "rerun its suite run (delete the record first) or restore it from git"
+    try:
+        record = json.loads(path.read_text(), parse_constant=lambda c: float(c))
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise UsageError(f"{path}: truncated or not JSON ({err}); {fix}") from None
+    if not isinstance(record, dict) or "method" not in record:
+        raise UsageError(f"{path}: not a suite record (no method); {fix}")
+    # a training curve has no success rate before its first episode ends: records made before they
+    # were strict JSON wrote NaN there, which reads as None (no value), as records write it now
+    record["curve"] = finite_or_none(record.get("curve", []))
+    if (where := non_finite(record)) is not None:
+        raise UsageError(f"{path}: {where} is not a finite number (NaN or infinity); {fix}")
+    return record
 
 
 def score_matrix(records: list[dict], metric: str) -> np.ndarray:

@@ -105,6 +105,8 @@ def prepare(suite: dict, dry_run: bool, runs: list[tuple[str, int]] | None = Non
                         f"suite {suite['name']}: {path} was made with other settings than its prepare: command "
                         f"gives ({'; '.join(differ)}): delete it (and its .json) to make it again with these"
                     )
+            if not dry_run:  # (a dry run only says what would run)
+                check_input(path)
             continue
         for args in commands:
             print(f"{suite['name']}: making {path}: python -m {' '.join(map(str, args))}", flush=True)
@@ -112,6 +114,19 @@ def prepare(suite: dict, dry_run: bool, runs: list[tuple[str, int]] | None = Non
                 python_m(args)
         if not dry_run and not Path(path).exists():
             raise UsageError(f"the commands suite {suite['name']} lists for {path} did not make it")
+
+
+def check_input(path: str) -> None:
+    """An input that exists must load: a torn engine (a killed export) would otherwise poison every run
+    that uses it. Torch files are read whole (every member's CRC), episode files parsed."""
+    if path.endswith((".pt", ".ckpt")):
+        from data.torch_file import load_torch_file
+
+        load_torch_file(path, "delete it, and rl.suite makes it again with the commands its prepare: lists")
+    elif path.endswith(".jsonl"):
+        from rl.episodes import load_episodes
+
+        load_episodes(path)
 
 
 def episode_files(suite: dict) -> list[str]:

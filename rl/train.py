@@ -53,6 +53,9 @@ from rl.ppo import PPOConfig, advantages, update
 from rl.rollout import collect_rollout, reset
 from rl.run_log import RunLog
 
+LONG_RUN_STEPS = 20_000_000  # beyond a day of this machine: the run says how long it would take
+PPO_STEPS_PER_S = 200  # measured: obsnav_ladder's PPO, 8 envs in one process, one thread
+
 
 @dataclass
 class Run:
@@ -139,6 +142,12 @@ def setup(cfg: dict) -> Run:
     steps_per_update = ppo.rollout * cfg["num_envs"] * world_size
     num_updates = max(1, cfg["total_steps"] // steps_per_update)
     out = Path(cfg["out"] or f"runs/rl/{run_name(cfg)}")
+    if cfg["total_steps"] > LONG_RUN_STEPS and rank == 0:  # say what it means before it starts
+        days = cfg["total_steps"] / PPO_STEPS_PER_S / 86400
+        print(
+            f"total_steps={cfg['total_steps']}: about {days:.0f} days at {PPO_STEPS_PER_S} steps/s (PPO on one core "
+            "here; NIE models half that); stop it with Ctrl-C, a rerun resumes it"
+        )
     ckpt = read_checkpoint(out, cfg, num_updates)
     episodes = load_episodes(cfg["episodes"], cfg["task"]["name"])
     policy = make_policy(cfg).to(device)

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from collect.config import collect_config
 from collect.run import collect
 from data.atomic import remove_stale_temporaries, try_lock
@@ -113,3 +115,20 @@ def test_two_collectors_in_one_directory_collect_each_shard_once(tmp_path):
 def shard_files(root: Path) -> dict:
     manifest = json.loads((root / "manifest.json").read_text())
     return {s["index"]: (s["rows"], {f: v["sha256"] for f, v in s["files"].items()}) for s in manifest["shards"]}
+
+
+def test_a_dataset_being_collected_says_so_and_by_whom(tmp_path):
+    import os
+
+    from data.readers import load_manifest
+    from data.validate import validate_dataset
+
+    (tmp_path / "shards").mkdir()
+    with try_lock(tmp_path / "shards" / ".shard-00000.lock") as held:  # a collector at work
+        assert held
+        with pytest.raises(ValueError, match=rf"being collected by pid {os.getpid()} .*; wait for it to finish"):
+            load_manifest(tmp_path)
+        problems, _ = validate_dataset(tmp_path)
+        assert len(problems) == 1 and f"being collected by pid {os.getpid()}" in problems[0]
+    with pytest.raises(FileNotFoundError, match="not a finished dataset; rerun the collect command"):
+        load_manifest(tmp_path)  # nobody at work: what to do

@@ -79,3 +79,17 @@ def test_an_episodes_generator_depends_on_seed_and_index_only():
     assert draws[0] == draws[1]
     others = {float(torch.rand(1, generator=episode_generator(s, k, torch.device("cpu")))) for s, k in [(0, 2), (1, 1)]}
     assert draws[0] not in others and len(others) == 2
+
+
+def test_settings_of_run_random_are_refused_with_a_trained_run(tmp_path):
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "rl.eval", f"run={tmp_path}", "task=objplace"], capture_output=True, text=True
+    )
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        f"error: task= is for run=random only: {tmp_path} was trained with its own (rl.eval tests it as trained "
+        "and writes into its folder); drop it"
+    ]

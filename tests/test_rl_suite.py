@@ -300,3 +300,13 @@ def test_a_methods_interval_does_not_depend_on_the_other_methods(tmp_path, monke
     alone = rl.results.summarise({"rgbd": ppo})["rgbd"]
     beside = rl.results.summarise({"cpca": other, "rgbd": ppo})["rgbd"]
     assert alone["success_mean"] == beside["success_mean"] and alone["spl_iqm"] == beside["spl_iqm"]
+
+
+def test_a_torn_input_stops_the_suite_instead_of_poisoning_its_runs(tmp_path):
+    engine = tmp_path / "nie.pt"
+    torch_module = pytest.importorskip("torch")
+    torch_module.save({"w": torch_module.arange(100_000.0)}, engine)
+    engine.write_bytes(engine.read_bytes()[: engine.stat().st_size // 2])  # a killed export's leftover
+    suite = {"name": "tiny", "prepare": {str(engine): [["train_nie", "data=x"]]}}
+    with pytest.raises(ValueError, match=r"nie.pt: truncated or corrupt .*; delete it, and rl.suite makes it again"):
+        prepare(suite, dry_run=False)
