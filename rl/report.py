@@ -23,6 +23,8 @@ from cli import generated_block, renew_generated_block, run_main
 from data.atomic import finite_or_none, save_figure_atomic, write_json_atomic, write_text_atomic
 from nie_models import zoo
 from rl.config import config_group
+from rl.ladder import PAPER_10M, markdown_rungs, plot_sample_efficiency, rungs_of, scripted_reference, summarise_rungs
+from rl.plot_style import method_style
 from rl.results import RANDOM
 from rl.tasks import TASKS
 
@@ -99,10 +101,9 @@ def plot_training(metrics_csvs, out: Path, title: str = "") -> None:
 def _plot(runs: dict[str, list[tuple]], out: Path, title: str) -> None:
     """One line per name (the mean of its runs, with the min-max band when there are several)."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
-    colours = plt.colormaps["tab10"].colors
     for k, (name, curves) in enumerate(runs.items()):
         grid = np.asarray(curves[0][0] if len(curves) == 1 else np.linspace(0, min(c[0][-1] for c in curves), 200))
-        style = {"color": colours[k % len(colours)], "linestyle": "--" if name.startswith("objplace") else "-"}
+        style = method_style(k)
         label = name if len(curves) == 1 else f"{name} (mean of {len(curves)}, band: min-max)"
         for ax, column in zip(axes, (1, 2)):
             values = np.array([np.interp(grid, c[0], np.nan_to_num(c[column])) for c in curves])
@@ -236,6 +237,8 @@ def suite_summary(folder: Path) -> dict:
         "comparisons": summarise_comparisons(records, summary=methods),
         "learned_masks": summarise_learned_masks(records),
     }
+    if rungs_of(records):  # a budget ladder: the same at each rung
+        summary["rungs"] = summarise_rungs(records)
     return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}
 
 
@@ -249,6 +252,10 @@ def suite_text(suite: str, summary: dict) -> str:
         text += "\n" + markdown_comparisons(summary["comparisons"], labels)
     if summary["learned_masks"]:
         text += "\n" + markdown_learned_masks(summary["learned_masks"], labels)
+    if summary.get("rungs"):
+        text += "\n### The ladder: each rung's test, on the same episodes\n\n" + markdown_rungs(
+            summary["rungs"], suite, labels
+        )
     return text
 
 
@@ -268,7 +275,23 @@ def suite_report(folder: Path) -> str:
     records = load_records(folder)
     curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
+    if summaries.get("rungs"):
+        plot_ladder(folder, summaries, records)
     return text
+
+
+def plot_ladder(folder: Path, summary: dict, records: dict) -> None:
+    """sample_efficiency.png: the rungs' IQM SR and SPL, beside the random policy, the privileged
+    scripted agent (where results/<suite>/scripted.json is) and the paper's 10M-step numbers."""
+    task = next(iter(records.values()))[0]["task"]
+    references = {"paper": PAPER_10M.get(task, {})}
+    if RANDOM in summary["methods"]:
+        references["random"] = {k: summary["methods"][RANDOM][f"{k}_iqm"][0] for k in ("success", "spl")}
+    if scripted := scripted_reference(folder):
+        references["scripted"] = scripted["overall"]
+    labels = {m: method_label(m) for m in method_order(summary["methods"])}
+    title = f"suite {folder.name}: test SR and SPL against the training budget"
+    plot_sample_efficiency(summary["rungs"], folder / "sample_efficiency.png", title, labels, references)
 
 
 def readme_block(readme: str, suite: str) -> str | None:

@@ -310,3 +310,40 @@ def test_a_torn_input_stops_the_suite_instead_of_poisoning_its_runs(tmp_path):
     suite = {"name": "tiny", "prepare": {str(engine): [["train_nie", "data=x"]]}}
     with pytest.raises(ValueError, match=r"nie.pt: truncated or corrupt .*; delete it, and rl.suite makes it again"):
         prepare(suite, dry_run=False)
+
+
+def test_a_ladder_is_reported_at_each_rung_and_drawn(tmp_path, monkeypatch):
+    """Records with rungs: each rung gets its own table and verdicts, from that rung's episodes; the
+    sample-efficiency plot has every method, the random policy and the scripted reference."""
+    import rl.results
+    from rl.report import suite_report
+
+    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    folder = tmp_path / "res" / "ladder"
+    # PPO learns by the last rung; the joint NIE fails early and succeeds late, everywhere
+    at = {
+        "rgbd": {30000: {"a": [0, 0], "b": [0, 0]}, 90000: {"a": [1, 0], "b": [1, 1]}},
+        "nie-scratch": {30000: {"a": [0, 0], "b": [0, 0]}, 90000: {"a": [1, 1], "b": [1, 1]}},
+    }
+    for method, rungs in at.items():
+        for seed in range(3):
+            record = fake_record(method, seed, rungs[90000]) | {"task": "obsnav"}
+            record["rungs"] = [
+                {"rung": r, "global_step": r + 120, "test": {}, "episodes": fake_episodes(s)} for r, s in rungs.items()
+            ]
+            (folder / method).mkdir(parents=True, exist_ok=True)
+            (folder / method / f"seed{seed}.json").write_text(json.dumps(record))
+    (folder / "random").mkdir()
+    for seed in range(3):
+        record = fake_record("random", seed, {"a": [0, 0], "b": [0, 1]}) | {"task": "obsnav"}
+        (folder / "random" / f"seed{seed}.json").write_text(json.dumps(record))
+    (folder / "scripted.json").write_text(json.dumps({"overall": {"success": 0.9, "spl": 0.8}}))
+    text = suite_report(folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert list(summary["rungs"]) == ["30000", "90000"] and summary["rungs"]["30000"]["steps"] == [30120]
+    assert summary["rungs"]["30000"]["methods"]["rgbd"]["success_mean"][0] == 0
+    assert summary["rungs"]["90000"]["methods"]["rgbd"]["success_mean"][0] == pytest.approx(0.75)
+    assert summary["rungs"]["90000"]["methods"]["nie-scratch"]["success_mean"][0] == 1
+    assert summary["rungs"]["90000"]["methods"]["random"]["success_mean"][0] == pytest.approx(0.25)  # untrained
+    assert "#### At 30k env steps (policies kept at 30120 steps)" in text and "#### At 90k env steps" in text
+    assert (folder / "sample_efficiency.png").stat().st_size > 20_000
