@@ -230,6 +230,12 @@ def main() -> None:
     cores = min(args.envs, os.cpu_count() or 1)
     reset_ms = (1 / env - 1 / env_no_end) * cores * len(Action) * 1e3
     print(f"with End / without End             {env / env_no_end:7.2f}  (a reset: about {reset_ms:.1f} ms of CPU)")
+    # scene builds stay fresh (a reused scene changes Bullet's results: bench/reset.py): what they cost
+    # at the episode lengths trained policies reach (the records: ~80 steps on ObsNav, 2-46 on ObjPlace)
+    step_ms = 1e3 * cores / env_no_end
+    for length in (80, 30, 5):
+        share = reset_ms / (reset_ms + length * step_ms)
+        print(f"resets' share of env time at {length:2d}-step episodes: {100 * share:4.1f} %")
     print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
     for name, (rate, env_s, learner_s) in ours.items():
         print(
