@@ -204,9 +204,16 @@ def renew_generated_block(readme_path: Path, key: str, text: str) -> bool:
     if old is None:
         return False
     start = f"<!-- {key} -->\n"
-    from data.atomic import write_text_atomic  # lazy: cli sits below data; only this helper writes
-
-    write_text_atomic(readme_path, readme.replace(start + old, start + text, 1))
+    # atomically, as data.atomic writes (cli sits below data): a temporary of the same name pattern, renamed
+    tmp = readme_path.with_name(f".{readme_path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w") as f:
+            f.write(readme.replace(start + old, start + text, 1))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, readme_path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return True
 
 

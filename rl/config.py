@@ -34,7 +34,7 @@ AMP = ("none", "bf16")
 
 @dataclass
 class Rewards:
-    """The reward terms of a task (DESIGN.md); each task's file in conf/task sets all of them."""
+    """The reward terms of a task (docs/rl.md); each task's file in conf/task sets all of them."""
 
     step: float = MISSING  # every step
     success: float = MISSING  # End within 0.2 m of the target

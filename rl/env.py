@@ -15,7 +15,7 @@ position and quaternion, ``camera_pose`` (4,4) world-from-camera and
 truth for a step follows from the observation before and the one after
 (``info["final_obs"]`` of a vector env where the episode ended).
 
-Rewards (DESIGN.md): ObsNav: decrease of the static geodesic distance agent ->
+Rewards (docs/rl.md): ObsNav: decrease of the static geodesic distance agent ->
 target, -0.01 per step, +0.5 when a push opens a path to the target, -0.5 when
 one closes it, +10 on success. ObjPlace: decrease of the geodesic distance
 object -> target, -0.002 per step, +10 on success. An episode ends with End
@@ -44,7 +44,7 @@ Registered with gymnasium when ``rl`` is imported: ``pushnav/ObsNav-v0`` and
   from ``python -m rl.episodes`` (default ``episodes/<task>/train.jsonl``).
 - ``resolution``: image size in pixels (overrides ``world``'s camera; the
   world's default is the paper's 224).
-- ``world``: a ``WorldConfig`` or a dict of overrides (as ``conf/world``).
+- ``world``: a ``WorldConfig`` or a dict of overrides (``sim.config.WorldConfig``'s fields).
 - ``max_steps`` (500): the episode is truncated after this many steps (the
   registration adds no ``TimeLimit``).
 - ``segmentation``, ``keypoints``: add those observations (``keypoints``: the

@@ -310,7 +310,9 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", nargs="+", default=["runs/rl"], help="one folder of runs, or one per seed")
     parser.add_argument("--split", default="test")
     parser.add_argument("--out", default="runs/report")
-    parser.add_argument("--readme", default="README.md", help="whose <!-- rl.report results/SUITE --> part to renew")
+    parser.add_argument(
+        "--readme", default="docs/results.md", help="whose <!-- rl.report results/SUITE --> part to renew"
+    )
     args = parser.parse_args(argv)
     if args.results:
         import rl.results

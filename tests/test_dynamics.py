@@ -177,5 +177,5 @@ def test_committed_leaderboards_are_what_their_records_give(folder):
 
     text = leaderboard.tables(leaderboard.load_records(folder))
     assert (folder / "README.md").read_text().endswith(text), "rerun: python -m train_nie.benchmark report_only=true"
-    readme = (ROOT / "README.md").read_text()
-    assert generated_block(readme, f"train_nie.benchmark results/{folder.name}") == text, "README.md is stale"
+    readme = (ROOT / "docs" / "nie.md").read_text()
+    assert generated_block(readme, f"train_nie.benchmark results/{folder.name}") == text, "docs/nie.md is stale"

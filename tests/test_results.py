@@ -24,8 +24,8 @@ def test_committed_tables_render_the_summary_of_exactly_the_committed_records(fo
     )
     text = suite_text(folder.name, summary)
     assert (folder / "README.md").read_text() == text, f"rerun: python -m rl.report results/{folder.name}"
-    assert readme_block((ROOT / "README.md").read_text(), folder.name) == text, (
-        f"README.md's tables of {folder.name} are stale: python -m rl.report results/{folder.name}"
+    assert readme_block((ROOT / "docs" / "results.md").read_text(), folder.name) == text, (
+        f"docs/results.md's tables of {folder.name} are stale: python -m rl.report results/{folder.name}"
     )
 
 

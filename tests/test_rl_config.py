@@ -65,7 +65,7 @@ def test_tasks_and_models_are_config_groups():
     )
     methods = ("rgbd", "nie-pretrained", "nie-finetuned", "nie-scratch", "nie_alpha10-scratch", "foo")
     methods += ("nie-pretrained-relational",)
-    assert [method_label(m) for m in methods] == [  # DESIGN.md's names of the NIE variants
+    assert [method_label(m) for m in methods] == [  # docs/design.md's names of the NIE variants
         "PPO",
         "NIE (pretrained, frozen)",
         "NIE (pretrained, fine-tuned)",

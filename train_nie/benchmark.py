@@ -29,7 +29,7 @@ import torch
 
 import train_nie.config  # noqa: F401  (registers the schema conf/dynamics_benchmark.yaml composes)
 from cli import UsageError, code_version, hydra_command, python_m
-from data.atomic import write_json_atomic
+from data.atomic import finite_or_none, write_json_atomic
 from data.dataset import TransitionDataset, batch_loader
 from data.readers import load_manifest
 from sim.catalog import CATEGORIES
@@ -137,22 +137,24 @@ def run_model(cfg: dict, name: str) -> Path:
     print(f"{name}: scoring {folder / 'nie.pt'}", flush=True)
     module = load_module(folder / "nie.pt")
     entry = cfg["models"][name]
-    write_json_atomic(
+    write_json_atomic(  # strict JSON: a category no test transition shows scores null, not NaN
         record,
-        {
-            "model": name,
-            "label": entry["label"],
-            "about": entry["about"],
-            "train_overrides": [*cfg["train"], *entry["train"]],
-            "nie_config": module.export()["nie_config"],
-            "parameters": sum(p.numel() for p in module.parameters()),
-            "train_seconds": seconds,  # of the call that trained it (a resumed run: its last part); None: earlier
-            "dataset": str(cfg["data"]),
-            "dataset_fingerprint": load_manifest(cfg["data"])["fingerprint"],
-            "code_version": code_version(),
-            "command": f"python -m train_nie.benchmark data={cfg['data']} only=[{name}]",
-            "splits": score(module, cfg),
-        },
+        finite_or_none(
+            {
+                "model": name,
+                "label": entry["label"],
+                "about": entry["about"],
+                "train_overrides": [*cfg["train"], *entry["train"]],
+                "nie_config": module.export()["nie_config"],
+                "parameters": sum(p.numel() for p in module.parameters()),
+                "train_seconds": seconds,  # of the call that trained it (a resumed run: its last part); None: earlier
+                "dataset": str(cfg["data"]),
+                "dataset_fingerprint": load_manifest(cfg["data"])["fingerprint"],
+                "code_version": code_version(),
+                "command": f"python -m train_nie.benchmark data={cfg['data']} only=[{name}]",
+                "splits": score(module, cfg),
+            }
+        ),
     )
     return record
 

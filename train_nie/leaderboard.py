@@ -1,7 +1,7 @@
 """The dynamics leaderboard's tables and plot, from ``train_nie.benchmark``'s records alone.
 
 ``write_report(folder)`` writes ``folder/README.md`` and ``folder/open_loop.png``
-and renews the project README's part between
+and renews docs/nie.md's part between
 ``<!-- train_nie.benchmark results/<folder> -->`` and its end marker;
 ``tables(records)`` is the pure function behind it (tests compare the
 committed files with it).
@@ -138,7 +138,7 @@ def plot(records: list[dict], out: Path) -> None:
     save_figure_atomic(fig, out, dpi=110)
 
 
-def write_report(folder: Path, readme: Path = Path("README.md")) -> str:
+def write_report(folder: Path, readme: Path = Path("docs/nie.md")) -> str:
     folder = Path(folder)
     records = load_records(folder)
     text = tables(records)
