@@ -249,6 +249,26 @@ def describe(cfg: dict) -> str:
     return f"model={model_name(cfg)}{nie} task={cfg['task']['name']} resolution={cfg['resolution']}"
 
 
+# settings a resumed run may change: they change how it runs, not what it computes (total_steps may
+# grow: with a fixed lr horizon the longer run's first updates are this one's)
+FREE_ON_RESUME = ("out", "resume", "progress", "checkpoint_every", "checkpoint_every_s", "torch_threads", "vector")
+FREE_ON_RESUME += ("total_steps", "eval_at", "diagnostics_every")
+
+
+def changed_settings(held: dict, wanted: dict, prefix: str = "") -> list[str]:
+    """The settings (dotted) whose values differ between two resolved configs, free ones left out."""
+    out = []
+    for key in sorted(set(held) | set(wanted)):
+        if (not prefix and key in FREE_ON_RESUME) or key not in held:  # (a setting newer than the checkpoint)
+            continue
+        a, b = held.get(key), wanted.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += changed_settings(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}={a!r} there, {b!r} here")
+    return out
+
+
 def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
     """The checkpoint to resume from, or None for a fresh start; refuses one of another run."""
     path = out / "checkpoint.pt"
@@ -259,6 +279,12 @@ def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
         raise UsageError(
             f"out={out} holds a run of {describe(ckpt['config'])}, not {describe(cfg)}: "
             "use another out= or delete that folder"
+        )
+    if differ := changed_settings(ckpt["config"], cfg):
+        raise UsageError(
+            f"out={out} holds a run made with other settings ({'; '.join(differ[:4])}"
+            + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
+            + "): resuming it would not be this run; use another out=, or the settings it was made with"
         )
     reached = ckpt["training"]
     if reached["update"] > num_updates:

@@ -190,3 +190,14 @@ def test_a_second_run_in_the_same_folder_is_refused_while_the_first_lives(tmp_pa
     done = subprocess.run([*cmd[:-1], f"total_steps={reached + 40}"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]  # the dead owner's lock is taken over
     assert "resumed" in done.stdout and not list(out.glob(".*.tmp"))
+
+
+def test_a_folder_resumes_only_the_run_it_holds(tmp_path, episodes_file):
+    from cli import UsageError
+
+    cfg = config(*args(episodes_file, tmp_path / "run", "vector=sync", "total_steps=20"))
+    train(cfg)
+    with pytest.raises(UsageError, match=r"other settings \(ppo.lr=0.0003 there, 0.001 here; seed=0 there, 3 here\)"):
+        train(config(*args(episodes_file, tmp_path / "run", "vector=sync", "total_steps=40", "ppo.lr=0.001", "seed=3")))
+    # how it runs may change: envs in processes, threads, more steps
+    train(config(*args(episodes_file, tmp_path / "run", "vector=async", "total_steps=40", "torch_threads=2")))
