@@ -23,6 +23,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from cli import UsageError, code_version
+from cli.platform_info import platform_info
 from collect import stats as stats_lib
 from collect.config import validate
 from collect.plan import data_config, fingerprint, make_plan, select_shards
@@ -229,6 +230,7 @@ def finalize(out: Path, config: dict, plan, fp: str) -> dict:
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "code_version": code_version(),
         "python": platform.python_version(),
+        "platform": platform_info(),  # the shards' bytes depend on the renderer's and physics' platform
         "config": config,
         "seed": config["seed"],
         "rows": sum(s["rows"] for s in sidecars),

@@ -93,6 +93,7 @@ def test_dataset_files_manifest_stats_and_card(dataset):
     manifest = json.loads((dataset / "manifest.json").read_text())
     assert manifest["rows"] == 48 and len(manifest["shards"]) == 4
     assert manifest["config"]["scenes"] == "kitchen_02,bathroom_28" and manifest["schema_version"] == 2
+    assert manifest["platform"]["cpu"] and manifest["platform"]["pybullet"]  # where its bytes were made
     for shard in manifest["shards"]:
         assert shard["rows"] == 12 and set(shard["files"]) == {"parquet", "mcap"}
     stats = json.loads((dataset / "stats.json").read_text())

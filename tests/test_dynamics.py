@@ -145,6 +145,7 @@ def test_the_benchmark_records_every_figure_and_the_leaderboard_comes_from_the_r
     assert [p.name for p in records] == ["rigid.json"]
     record = json.loads(records[0].read_text())
     assert record["nie_config"]["predictor"] == "rigid" and record["train_seconds"] > 0
+    assert record["platform"]["torch_cpu_capability"]  # where it was made
     assert record["train_overrides"][-2:] == ["nie.predictor=rigid", "nie.use_visual=false"]
     for split in ("val", "test"):
         figures = record["splits"][split]

@@ -29,6 +29,7 @@ import torch
 
 import train_nie.config  # noqa: F401  (registers the schema conf/dynamics_benchmark.yaml composes)
 from cli import UsageError, code_version, hydra_command, python_m
+from cli.platform_info import platform_info
 from data.atomic import finite_or_none, write_json_atomic
 from data.dataset import TransitionDataset, batch_loader
 from data.readers import load_manifest
@@ -149,6 +150,7 @@ def run_model(cfg: dict, name: str) -> Path:
                 "parameters": sum(p.numel() for p in module.parameters()),
                 "train_seconds": seconds,  # of the call that trained it (a resumed run: its last part); None: earlier
                 "dataset": str(cfg["data"]),
+                "platform": platform_info(),
                 "dataset_fingerprint": load_manifest(cfg["data"])["fingerprint"],
                 "code_version": code_version(),
                 "command": f"python -m train_nie.benchmark data={cfg['data']} only=[{name}]",
