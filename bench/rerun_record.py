@@ -273,7 +273,7 @@ def main() -> None:
         lines.append(f"curve: differs (rows {curve['rows'][0]} recorded, {curve['rows'][1]} rerun)")
         if first:
             diffs = "; ".join(
-                f"{c} {fmt(d['record'])} -> {fmt(d['rerun'])} (relative {fmt(d['relative'])})"
+                f"{c} {d['record']!r} -> {d['rerun']!r} (relative {fmt(d['relative'])})"
                 for c, d in first["columns"].items()
             )
             lines.append(f"  first at update {first['update']} (step {first['global_step']}): {diffs}")

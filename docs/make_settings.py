@@ -1,0 +1,133 @@
+"""Write docs/settings.md: every command's settings, default and meaning, from the dataclasses themselves.
+
+    python docs/make_settings.py          # rewrite docs/settings.md
+    python docs/make_settings.py --check  # exit 1 if it is stale (tests/test_settings_doc.py does this)
+
+A setting's meaning is the comment on its line in the dataclass (or the comment lines right above
+it), so the reference cannot drift from the code: change a default or a comment, rerun this.
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import sys
+import textwrap
+from dataclasses import MISSING, fields, is_dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+OUT = ROOT / "docs" / "settings.md"
+
+
+def commands() -> list[tuple[str, type]]:
+    from collect.config import CollectConfig
+    from rl.config import EpisodesConfig, EvalConfig, SuiteConfig, TrainConfig
+    from train_nie.config import TrainNIEConfig
+    from train_seg.config import TrainSegConfig
+
+    return [
+        ("python -m collect", CollectConfig),
+        ("python -m train_nie", TrainNIEConfig),
+        ("python -m train_seg", TrainSegConfig),
+        ("python -m rl.episodes", EpisodesConfig),
+        ("python -m rl.train", TrainConfig),
+        ("python -m rl.eval", EvalConfig),
+        ("python -m rl.suite", SuiteConfig),
+    ]
+
+
+def comments(cls: type) -> dict[str, str]:
+    """{field: its comment}, from the sources of the class and the dataclasses it inherits from."""
+    out = {}
+    for base in reversed(cls.__mro__):
+        if is_dataclass(base):
+            out |= {k: v for k, v in own_comments(base).items() if v or k not in out}
+    return out
+
+
+def own_comments(cls: type) -> dict[str, str]:
+    """{field: its comment} from the class's own source: the comment on the field's line, and the
+    comment lines right above it."""
+    try:
+        source = textwrap.dedent(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return {}
+    lines = source.splitlines()
+    out = {}
+    for node in ast.parse(source).body[0].body:
+        if not isinstance(node, ast.AnnAssign) or not isinstance(node.target, ast.Name):
+            continue
+        line = lines[node.lineno - 1]
+        text = line.split("  # ", 1)[1].strip() if "  # " in line else ""
+        above, k = [], node.lineno - 2
+        while k >= 0 and lines[k].strip().startswith("#"):
+            above.insert(0, lines[k].strip().lstrip("#").strip())
+            k -= 1
+        out[node.target.id] = " ".join([*above, text]).strip()
+    return out
+
+
+def default_of(f) -> str:
+    if f.default is not MISSING:
+        value = f.default
+    elif f.default_factory is not MISSING:
+        value = f.default_factory()
+        if is_dataclass(value):
+            return ""
+    else:
+        return "(required)"
+    if value == "???":  # omegaconf's MISSING: the config group's file gives it
+        return "(from its group's file)"
+    text = repr(value) if not isinstance(value, str) else value
+    return f"`{text}`" if text != "" else '`""`'
+
+
+def rows(cls: type, prefix: str = "") -> list[str]:
+    out = []
+    notes = comments(cls)
+    for f in fields(cls):
+        name = f"{prefix}{f.name}"
+        nested = f.default_factory() if f.default_factory is not MISSING else None
+        if is_dataclass(nested):
+            out.append(f"| `{name}.*` | | {notes.get(f.name, '') or type(nested).__name__} |")
+            out += rows(type(nested), f"{name}.")
+            continue
+        meaning = notes.get(f.name, "").replace("|", "\\|")
+        out.append(f"| `{name}` | {default_of(f)} | {meaning} |")
+    return out
+
+
+def render() -> str:
+    parts = [
+        "# Settings",
+        "",
+        "Every setting of every command, with its default and what it means: generated from the",
+        "dataclasses by `python docs/make_settings.py` (a test fails when this page is stale). Give any",
+        "of them as a Hydra override, `key=value` (nested: `ppo.lr=1e-4`, `world.camera.fov_deg=60`).",
+        "Config groups pick a whole set: `task=obsnav|objplace`, `model=<zoo name>`, `ppo=default|paper`,",
+        "`+nie=pretrained|finetuned|scratch|thawed`, `suite=<conf/suite name>`.",
+        "",
+    ]
+    for command, cls in commands():
+        parts += [f"## `{command}`", "", f"`{cls.__module__}.{cls.__name__}`", ""]
+        parts += ["| setting | default | meaning |", "|---|---|---|", *rows(cls), ""]
+    return "\n".join(parts)
+
+
+def main() -> int:
+    text = render()
+    if "--check" in sys.argv:
+        if not OUT.exists() or OUT.read_text() != text:
+            print(f"{OUT} is stale: run `python docs/make_settings.py`", file=sys.stderr)
+            return 1
+        return 0
+    OUT.write_text(text)
+    print(f"wrote {OUT}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
