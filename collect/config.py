@@ -14,6 +14,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from cli import UsageError, compose
 from collect.episode import EpisodeConfig, PolicyConfig
+from data.formats import FORMATS
 from sim.config import MAX_RESOLUTION, MIN_RESOLUTION, WorldConfig, world_config_from
 
 
@@ -67,7 +68,6 @@ def validate(config: dict) -> dict:
     that a corrected rerun would refuse. Raises ValueError with one line naming
     the setting, its value and what is valid.
     """
-    from collect.shard import FORMATS
     from sim.scenes import resolve_scenes
 
     _known_keys(config, KEYS, "")

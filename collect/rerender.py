@@ -1,5 +1,6 @@
 """``python -m collect.rerender SRC out=DST [resolution=N] [world.camera.renderer=egl] ...``
 
+The command; the record source that renders a stored shard again is ``collect.replay``.
 Re-rendering from stored state: each transition of a collected dataset is
 rendered again, without running physics, from what its row stores (the scene,
 each object's category, variant and pose, the agent's pose). The new dataset
@@ -17,16 +18,13 @@ states are seen may differ from the source's: ``resolution``, ``world.camera.*``
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
 from omegaconf import OmegaConf
 
 from cli import UsageError
-from data.readers import iter_shard, load_manifest, shard_files
-from sim.catalog import CATEGORIES
-from sim.world import World
+from collect.run import collect
+from data.readers import load_manifest
 
 CHANGEABLE = ("resolution", "format", "out", "workers", "progress", "shards")
 CHANGEABLE_PREFIXES = ("world.camera.",)
@@ -57,55 +55,7 @@ def rerender_config(source: str | Path, overrides: list[str]) -> dict:
     return config
 
 
-def _source_rows(source: Path, shard_name: str) -> Iterator[dict]:
-    fmt = "parquet" if shard_files(source, "parquet") else "mcap"
-    path = source / fmt / f"{shard_name}.{fmt}"
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: the source shard is missing; the source dataset is incomplete")
-    return iter_shard(path)
-
-
-def _episodes(rows: Iterator[dict]) -> Iterator[list[dict]]:
-    episode: list[dict] = []
-    for row in rows:
-        if episode and row["episode_id"] != episode[0]["episode_id"]:
-            yield episode
-            episode = []
-        episode.append(row)
-    if episode:
-        yield episode
-
-
-def rerender_shard(world: World, source: Path, shard_name: str) -> Iterator[dict]:
-    """The source shard's records, rendered again by ``world``, in order."""
-    for episode in _episodes(_source_rows(source, shard_name)):
-        first = episode[0]
-        world.load_scene(first["scene"])
-        objects = [(CATEGORIES[int(c)], int(v)) for c, v in zip(first["object_category"], first["object_variant"])]
-        # state t is before step t; the state after the last step closes the episode
-        states = [(row["pose_before"], row["agent_before"]) for row in episode]
-        states.append((episode[-1]["pose_after"], episode[-1]["agent_after"]))
-        views = []
-        for poses, agent in states:
-            world.set_state(objects, poses, agent)
-            obs = world.observe()
-            views.append((obs, world.visible_objects(obs)))
-        intrinsics = world.intrinsics.as_array()
-        for t, row in enumerate(episode):
-            (obs, visible), (_, visible_after) = views[t], views[t + 1]
-            yield row | {
-                "rgb": obs.rgb,
-                "depth": obs.depth,
-                "segmentation": obs.segmentation.astype(np.uint16),
-                "intrinsics": intrinsics,
-                "visible_before": visible,
-                "visible_after": visible_after,
-            }
-
-
 def main(argv: list[str] | None = None) -> int:
-    from collect.run import collect
-
     args = sys.argv[1:] if argv is None else argv
     if not args or args[0].startswith("-") or "=" in args[0]:
         raise UsageError("usage: python -m collect.rerender SRC [out=DST] [resolution=N] [world.camera.renderer=egl]")

@@ -18,14 +18,15 @@ from pathlib import Path
 from cli import UsageError
 from collect.episode import EpisodeConfig, PolicyConfig, run_episode
 from collect.plan import ShardJob
+from collect.replay import rerender_shard
 from collect.stats import ShardStats
 from data.atomic import atomic_path, sha256_of, write_json_atomic
+from data.formats import FORMATS
 from data.mcap_io import McapShardWriter
 from data.parquet_io import ParquetShardWriter
 from sim.config import world_config_from
 from sim.world import World
 
-FORMATS = {"parquet": ("parquet", ".parquet"), "mcap": ("mcap", ".mcap")}
 _WORLDS: dict[str, World] = {}  # one simulator per process, reused across shards
 
 
@@ -108,8 +109,6 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
 def _records(world: World, job: ShardJob, config: dict, ep_config: EpisodeConfig):
     """The shard's transition records: simulated, or re-rendered from a source dataset's rows."""
     if config["rerender_from"]:
-        from collect.rerender import rerender_shard
-
         yield from rerender_shard(world, Path(config["rerender_from"]), job.name)
         return
     for ep in job.episodes:

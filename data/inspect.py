@@ -20,7 +20,7 @@ from data.atomic import write_image_atomic
 from data.readers import iter_shard, load_manifest, shard_files
 from sim.actions import Action
 from sim.camera import Intrinsics, project
-from sim.catalog import CATEGORIES
+from sim.vocab import CATEGORIES
 
 TILE = 192
 

@@ -22,8 +22,7 @@ import numpy as np
 
 from cli import UsageError
 from sim.actions import Action
-from sim.catalog import CATEGORIES
-from sim.world import ANOMALY_KINDS
+from sim.vocab import ANOMALY_KINDS, CATEGORIES
 
 SCHEMA_VERSION = 2
 KNOWN_VERSIONS = (2,)

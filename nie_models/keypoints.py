@@ -29,7 +29,7 @@ import functools
 import torch
 
 from cli import UsageError
-from sim.catalog import NUM_CATEGORIES
+from sim.vocab import NUM_CATEGORIES
 
 NUM_KEYPOINTS = 8  # extreme pixels per category slot: max/min of x, y, x+y, x-y
 

@@ -26,7 +26,7 @@ from cli import UsageError
 from nie_models.keypoints import NUM_KEYPOINTS
 from nie_models.predictors import PREDICTORS
 from sim.actions import PUSH_DIRECTIONS, Action
-from sim.catalog import NUM_CATEGORIES
+from sim.vocab import NUM_CATEGORIES
 
 NUM_ACTIONS = len(Action)
 PUSH_ACTIONS = torch.tensor([int(a) for a in PUSH_DIRECTIONS])

@@ -18,7 +18,7 @@ from torch import nn
 from nie_models.encoders import VisualEncoder, _cnn
 from nie_models.gru import gru_sequence
 from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig
-from sim.catalog import NUM_CATEGORIES
+from sim.vocab import NUM_CATEGORIES
 
 
 @dataclass

@@ -31,7 +31,7 @@ from torch import nn
 from cli import UsageError
 from nie_models.keypoints import NUM_KEYPOINTS
 from sim.actions import Action
-from sim.catalog import NUM_CATEGORIES
+from sim.vocab import NUM_CATEGORIES
 
 POINTS = 3 * NUM_KEYPOINTS  # one slot's keypoints, flattened
 

@@ -27,7 +27,7 @@ from data.atomic import atomic_path
 from data.torch_file import load_torch_file
 from nie_models.encoders import DEPTH_SCALE_M
 from nie_models.keypoints import category_map
-from sim.catalog import CATEGORIES
+from sim.vocab import CATEGORIES
 
 NUM_CLASSES = len(CATEGORIES) + 1
 CLASS_NAMES = ("background", *CATEGORIES)

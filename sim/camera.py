@@ -20,7 +20,6 @@ import pkgutil
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 
 from cli import UsageError
 from sim.config import CameraConfig
@@ -95,6 +94,8 @@ class Renderer:
     """Renders RGB, metric depth and raw pybullet segmentation for a camera pose."""
 
     def __init__(self, client: int, config: CameraConfig):
+        from sim._pybullet import pb  # lazy: Intrinsics and projections need no engine
+
         self.client = client
         self.config = config
         self._projection = pb.computeProjectionMatrixFOV(config.fov_deg, 1.0, config.near_m, config.far_m)
@@ -109,6 +110,8 @@ class Renderer:
 
     def render(self, world_from_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (rgb uint8 HxWx3, depth float32 HxW metres, seg int32 HxW body ids, -1 = none)."""
+        from sim._pybullet import pb  # lazy: Intrinsics and projections need no engine
+
         eye = world_from_camera[:3, 3]
         forward, down = world_from_camera[:3, 2], world_from_camera[:3, 1]
         view = pb.computeViewMatrix(list(eye), list(eye + forward), list(-down))
@@ -132,6 +135,8 @@ class Renderer:
 
 
 def _load_egl(client: int) -> None:
+    from sim._pybullet import pb  # lazy: Intrinsics and projections need no engine
+
     egl = pkgutil.get_loader("eglRenderer")
     plugin = pb.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=client) if egl else -1
     if plugin < 0:
@@ -157,6 +162,8 @@ def calibrate(config: CameraConfig) -> Intrinsics:
 
 @functools.cache
 def _calibrate(resolution: int, fov_deg: float, near_m: float, far_m: float, renderer: str) -> Intrinsics:
+    from sim._pybullet import pb  # lazy: Intrinsics and projections need no engine
+
     client = pb.connect(pb.DIRECT)  # a scratch client: the world's own is never touched
     try:
         config = CameraConfig(resolution, fov_deg, 1.5, near_m, far_m, renderer)

@@ -28,15 +28,7 @@ from sim.shapes import BOX, CYLINDER, SPHERE, BodyDesign, Part
 
 CATALOG_VERSION = 1
 
-CATEGORIES: tuple[str, ...] = (
-    "AlarmClock", "Apple", "ArmChair", "Box", "Bread", "Chair", "Desk", "DiningTable", "DogBed",
-    "GarbageCan", "Laptop", "Lettuce", "Microwave", "Pillow", "Pot", "SideTable", "Sofa", "Stool",
-    "Television", "Tomato",
-)  # fmt: skip
-NUM_CATEGORIES = len(CATEGORIES)
-VARIANTS = (1, 2, 3, 4, 5)
-TRAIN_VARIANTS = (1, 2, 3, 4)
-TEST_VARIANTS = (5,)
+from sim.vocab import CATEGORIES, NUM_CATEGORIES, TEST_VARIANTS, TRAIN_VARIANTS, VARIANTS  # noqa: E402, F401
 
 
 def split_variants(split: str) -> tuple[int, ...]:

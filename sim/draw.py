@@ -9,8 +9,8 @@ import math
 
 import cv2
 import numpy as np
-import pybullet as pb
 
+from sim._pybullet import pb
 from sim.world import World
 
 PANEL = 320

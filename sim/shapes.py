@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as pb
 
 from cli import UsageError
+from sim._pybullet import pb
 
 BOX, CYLINDER, SPHERE = "box", "cylinder", "sphere"
 _PB_TYPE = {BOX: pb.GEOM_BOX, CYLINDER: pb.GEOM_CYLINDER, SPHERE: pb.GEOM_SPHERE}

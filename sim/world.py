@@ -22,9 +22,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as pb
 
 from cli import UsageError
+from sim._pybullet import pb
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.camera import Intrinsics, Renderer, camera_pose
 from sim.catalog import CATEGORIES, VARIANTS, ObjectSpec, object_spec
@@ -78,7 +78,7 @@ class Anomaly:
         return self.text
 
 
-ANOMALY_KINDS = ("not_finite", "left_room", "in_floor", "interpenetration", "not_at_rest")
+from sim.vocab import ANOMALY_KINDS  # noqa: E402, F401  (the names, without pybullet, for data/)
 
 
 @dataclass

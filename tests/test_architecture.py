@@ -45,3 +45,73 @@ def test_every_package_has_an_init_with_a_docstring():
         init = ROOT / package / "__init__.py"
         assert init.exists(), f"{package}/ has no __init__.py"
         assert ast.get_docstring(ast.parse(init.read_text())), f"{init} has no docstring"
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def module_graph() -> dict[str, set[str]]:
+    """Module -> the modules of its own package it imports, lazy imports included."""
+    modules = {module_name(p): p for package in RANK for p in sorted((ROOT / package).rglob("*.py"))}
+    graph = {}
+    for name, path in modules.items():
+        package, targets = name.split(".")[0], set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                targets |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+        graph[name] = {t for t in targets if t in modules and t != name and t.split(".")[0] == package}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The groups of modules that import each other round a circle (Tarjan's strongly connected parts)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while (w := stack.pop()) != v:
+                on_stack.discard(w)
+                part.append(w)
+            on_stack.discard(v)
+            if part:
+                found.append(sorted([v, *part]))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_circle_of_imports_inside_a_package():
+    assert cycles(module_graph()) == []
+
+
+def test_the_circle_check_sees_a_circle():
+    assert cycles({"a.x": {"a.y"}, "a.y": {"a.z"}, "a.z": {"a.x"}, "a.w": {"a.x"}}) == [["a.x", "a.y", "a.z"]]
+
+
+def test_data_and_the_models_load_no_physics_engine():
+    """data/ and nie_models/ take the world's names from sim.vocab and sim.actions: importing every
+    one of their modules leaves pybullet unloaded (a dataset or a model needs no simulator)."""
+    import subprocess
+    import sys
+
+    modules = [module_name(p) for package in ("data", "nie_models") for p in sorted((ROOT / package).glob("*.py"))]
+    code = f"import sys\nfor m in {modules!r}:\n    __import__(m)\nprint('pybullet' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "False"
