@@ -177,3 +177,31 @@ def test_every_case_of_the_bad_inputs_bench_is_as_a_user_should_see_it(tmp_path)
     bench.prepare(tmp_path)
     failed = [r for r in (bench.run_case(c, tmp_path) for c in bench.cases()) if not r["ok"]]
     assert failed == []
+
+
+def test_every_writer_of_a_run_folder_refuses_one_in_use(tmp_path, episodes_file):
+    """train_nie and train_seg (training.run_folder), rl.episodes and rl.eval hold their folder as
+    rl.train does (whose test runs two real processes): the second one is told who holds it."""
+    from data.atomic import FolderInUse, try_lock
+    from rl.eval import run_eval
+    from training.run_folder import resumable_run
+
+    out = tmp_path / "run"
+    with try_lock(out / ".lock"):
+        cfg = {"out": str(out), "data": "d", "resume": True, "max_epochs": 1, "seed": 0}
+        with pytest.raises(FolderInUse, match=rf"out={out} is in use by pid {os.getpid()}"):
+            with resumable_run(cfg, {"fingerprint": "f" * 64}, ("seed",)):
+                pass
+        done = subprocess.run(
+            [sys.executable, "-m", "rl.episodes", "task=objplace", "count=1", f"out={out}", "progress=false"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 2 and f"out={out} is in use by pid {os.getpid()}" in done.stderr
+    with try_lock(out / ".eval.lock"):
+        cfg = OmegaConf.to_container(compose("rl_eval", ["run=random", "task=objplace", f"out={out}"]))
+        cfg |= {"episodes": str(episodes_file), "count": 1, "resolution": RL_RES}
+        with pytest.raises(FolderInUse, match=rf"out={out} is in use by pid {os.getpid()}"):
+            run_eval(cfg)
