@@ -97,6 +97,9 @@ class TrainConfig:
     # env steps at which the policy is also kept, as out/rungs/step<N>.pt (the first update reaching N):
     # the rungs of a budget ladder, each tested with `rl.eval run=out rung=N`
     eval_at: list[int] = field(default_factory=list)
+    # a policy file (policy.pt or a rung's) whose weights this run starts from instead of its seed's
+    # initialisation: a curriculum (train on objplace_ahead_small, go on on objplace_small); same model
+    init_from: str | None = None
     # updates between gradient diagnostics in metrics.csv (each term's gradient on the encoder and the
     # engine, their cosine, Adam's eps share): two extra backward passes on one minibatch; 0: never
     diagnostics_every: int = 10

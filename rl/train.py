@@ -159,7 +159,23 @@ def setup(cfg: dict) -> Run:
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
     if ckpt is not None:
         restore(run, ckpt)
+    elif cfg.get("init_from"):
+        start_from(policy, Path(cfg["init_from"]), cfg)
     return run
+
+
+def start_from(policy: ActorCritic, path: Path, cfg: dict) -> None:
+    """A curriculum's next stage: the weights of another run's policy (the same model, any task's
+    episodes); the optimizer starts afresh."""
+    blob = checkpoint.load(path)
+    if blob["policy_config"] != policy.config.to_dict():
+        held = blob["policy_config"]
+        differ = [
+            f"{k}={held.get(k)!r} there, {v!r} here" for k, v in policy.config.to_dict().items() if held.get(k) != v
+        ]
+        raise UsageError(f"init_from={path} holds another model ({'; '.join(differ[:3])}): train this one from scratch")
+    load_state(path, policy, blob["policy"], cfg)
+    print(f"started from the weights of {path}")
 
 
 def init_distributed(device: torch.device) -> tuple[int, int, torch.device]:

@@ -233,3 +233,15 @@ def test_a_thawed_engine_is_frozen_until_unfreeze_at_then_trained_and_resumes_ex
     train(again)
     resumed = torch.load(tmp_path / "short" / "policy.pt", weights_only=False)["policy"]
     assert all(torch.equal(resumed[k], final[k]) for k in final)
+
+
+def test_init_from_starts_a_run_from_another_runs_weights(tmp_path, episodes_file):
+    first = tmp_path / "first"
+    train(train_config(episodes_file, first, "total_steps=20"))
+    run = setup(train_config(episodes_file, tmp_path / "next", "total_steps=20", f"init_from={first / 'policy.pt'}"))
+    held = torch.load(first / "policy.pt", weights_only=False)["policy"]
+    assert all(torch.equal(v, held[k]) for k, v in run.policy.state_dict().items())
+    from cli import UsageError
+
+    with pytest.raises(UsageError, match=r"init_from=.* holds another model \(.*nie=False there, True here"):
+        setup(train_config(episodes_file, tmp_path / "n2", "+nie=scratch", f"init_from={first / 'policy.pt'}"))
