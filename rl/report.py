@@ -269,9 +269,10 @@ def suite_report(folder: Path) -> str:
     """README.md (the tables with intervals), summary.json and curves.png of a suite's records."""
     from rl.results import load_records
 
-    text, summaries = suite_tables(folder)
+    summaries = finite_or_none(suite_summary(folder))  # strict JSON (no NaN), and the tables are its rendering
+    text = suite_text(Path(folder).name, summaries)
     write_text_atomic(folder / "README.md", text)
-    write_json_atomic(folder / "summary.json", finite_or_none(summaries))  # strict JSON: no NaN
+    write_json_atomic(folder / "summary.json", summaries)
     records = load_records(folder)
     curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
     plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
