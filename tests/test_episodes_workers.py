@@ -58,7 +58,9 @@ def test_a_killed_worker_breaks_the_run_instead_of_hanging_it(monkeypatch):
 
     monkeypatch.setitem(tasks.GENERATORS, "obsnav", killed)
     start = time.monotonic()
-    with pytest.raises(RuntimeError, match="worker died"):
+    from cli import UsageError
+
+    with pytest.raises(UsageError, match="worker died"):  # one line: a kill or the OOM killer, not a bug
         _generate(2)
     assert time.monotonic() - start < 60 and mp.active_children() == []
 

@@ -8,7 +8,7 @@ import pytest
 from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
-from cli import compose
+from cli import UsageError, compose
 from rl.suite import plan, prepare, record_path, run_suite
 
 RES = 40
@@ -132,7 +132,7 @@ def test_an_episode_file_made_with_other_settings_than_the_suite_gives_is_refuse
 def test_a_failed_run_says_which_command_and_where_its_log_is(tmp_path, episodes_file):
     cfg = suite_config(tmp_path, episodes_file, only="rgbd/0")
     cfg["suite"]["methods"]["rgbd"] = ["model=nosuchmodel"]
-    with pytest.raises(RuntimeError, match=r"python -m rl.train .*model=nosuchmodel.* failed \(see .*suite.log\)"):
+    with pytest.raises(UsageError, match=r"python -m rl.train .*model=nosuchmodel.* failed \(see .*suite.log\)"):
         run_suite(cfg)
     assert not record_path(cfg, "rgbd", 0).exists()
 
@@ -261,10 +261,10 @@ def test_a_failed_or_killed_child_command_says_which_and_why(tmp_path):
     from cli import python_m
 
     log = tmp_path / "run.log"
-    with pytest.raises(RuntimeError, match=r"json\.tool .*failed \(see .*run\.log\): exit 2: .*missing\.json"):
+    with pytest.raises(UsageError, match=r"json\.tool .*failed \(see .*run\.log\): exit 2: .*missing\.json"):
         python_m(["json.tool", str(tmp_path / "missing.json")], log)
     suicide = "import os, signal; os.kill(os.getpid(), signal.SIGKILL)"
-    with pytest.raises(RuntimeError, match="killed by SIGKILL; rerun to resume it"):
+    with pytest.raises(UsageError, match="killed by SIGKILL; rerun to resume it"):
         python_m(["timeit", "-n", "1", "-r", "1", suicide], log)
     assert log.read_text().count("$ -m") == 2  # both command lines logged
 
