@@ -470,7 +470,9 @@ def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
 
     assert main() == 0
     listing = capsys.readouterr().out
-    assert model_names()[:2] == ["rgbd", "rgbd_s"] and len(model_names()) == 8
+    assert (
+        model_names()[:2] == ["rgbd", "rgbd_s"] and len(model_names()) == 10
+    )  # the paper's 8 and the two diagnosis variants
     assert all(name in listing for name in model_names())
     for name in model_names():  # every zoo model builds and runs a step
         policy = zoo.build(name, "objplace", RES)

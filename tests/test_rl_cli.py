@@ -98,7 +98,7 @@ def test_an_unknown_task_names_the_tasks():
         (["amp=fp16"], "amp='fp16'; valid: none, bf16"),
         (
             ["model=cpca", "+nie=scratch"],
-            "+nie=... needs a model with a NIE (rgbd_k, nie, nie_no_vo, nie_alpha1, nie_alpha10), not model=cpca",
+            "+nie=... needs a model with a NIE (rgbd_k, nie, nie_no_vo, nie_alpha1, nie_alpha10, nie_detached, nie_own_encoder), not model=cpca",
         ),
     ],
 )
@@ -155,6 +155,7 @@ GOOD = {
     "agent": [1.0, 1.0, 0.0],
     "target": [2.0, 2.0],
     "objects": [["Box", 1, 1.5, 1.5, 0.0]],
+    "target_object": 0,  # ObjPlace: the object to move (an index into objects)
 }
 
 

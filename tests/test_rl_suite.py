@@ -281,7 +281,7 @@ def test_probabilities_of_improvement_are_kept_by_content_and_reused(tmp_path, m
     def no_bootstrap(*args, **kwargs):
         raise AssertionError("recomputed a pair the cache holds")
 
-    monkeypatch.setattr(rl.results, "_interval_estimates", no_bootstrap)
+    monkeypatch.setattr(rl.results, "probability_of_improvement_fast", no_bootstrap)
     assert rl.results.p_improvement(better, worse) == first  # the same numbers, from the cache
     with pytest.raises(AssertionError, match="recomputed"):  # other scores: another key
         rl.results.p_improvement(worse, better)
