@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-demo: $(STAMP)  ## the whole pipeline on small settings (~10 min on 2 cores)
+demo: $(STAMP)  ## the whole pipeline on small settings, then a trained agent at work
 	$(BIN)/python -m sim.show kitchen_01 --out view.png
 	$(BIN)/python -m collect --scenes kitchens
 	$(BIN)/python -m data.inspect datasets/kitchens
@@ -23,6 +23,11 @@ demo: $(STAMP)  ## the whole pipeline on small settings (~10 min on 2 cores)
 	$(BIN)/python -m rl.episodes task=obsnav split=test scenes=kitchens count=10
 	$(BIN)/python -m rl.train +nie=pretrained total_steps=3000
 	$(BIN)/python -m rl.eval run=runs/rl/obsnav-nie-pretrained count=10 max_episode_steps=200
+	# an agent that has learnt: the ladder's PPO at 300k steps (zoo/obsnav_ppo_300k), on unseen bedrooms
+	$(BIN)/python -m rl.episodes task=obsnav split=test scenes=bedrooms count=20 generation.min_distance_m=1.0 \
+		generation.max_distance_m=3.0 out=episodes/demo_bedrooms workers=2
+	$(BIN)/python -m rl.eval run=zoo/obsnav_ppo_300k episodes=episodes/demo_bedrooms/test.jsonl count=20 \
+		max_episode_steps=100 videos=3
 
 test: $(STAMP)  ## the test suite (the slow tests left out)
 	$(BIN)/python -m pytest -q

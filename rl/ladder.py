@@ -113,7 +113,7 @@ def plot_sample_efficiency(rungs: dict, out: Path, title: str, labels: dict[str,
             )
             style = method_style(k)
             runs = rungs[next(iter(rungs))]["methods"][method]["runs"]
-            ax.plot(x, point, marker="o", label=f"{labels[method]} ({runs} runs)", **style)
+            ax.plot(x, point, marker="o", label=f"{labels[method]} ({runs} run{'s' if runs != 1 else ''})", **style)
             ax.fill_between(x, low, high, color=style["color"], alpha=0.15, lw=0)
         for key, colour, text in (
             ("random", "0.45", "uniform random policy"),

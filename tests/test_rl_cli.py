@@ -98,7 +98,8 @@ def test_an_unknown_task_names_the_tasks():
         (["amp=fp16"], "amp='fp16'; valid: none, bf16"),
         (
             ["model=cpca", "+nie=scratch"],
-            "+nie=... needs a model with a NIE (rgbd_k, nie, nie_no_vo, nie_alpha1, nie_alpha10, nie_detached, nie_own_encoder), not model=cpca",
+            "+nie=... needs a model with a NIE (rgbd_k, nie, nie_no_vo, nie_alpha1, nie_alpha10, nie_detached, "
+            "nie_own_encoder), not model=cpca",
         ),
     ],
 )
