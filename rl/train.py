@@ -80,8 +80,8 @@ class Run:
 
 
 def train(cfg: dict) -> Path:
-    run = setup(cfg)  # everything in it only reads: a refused setting leaves out as it was
-    if run.rank != 0:
+    run = setup(cfg, announce=False)  # everything in it only reads: a refused setting leaves out as it was
+    if run.rank != 0:  # rank 0 owns the folder and says what it resumed
         return _train(run)
     with own_folder(run.out):  # one run per folder; a second gets "out=... is in use by pid N"
         # set up again under the lock: the checkpoint may have moved on since (setup is seeded and cheap)
@@ -130,8 +130,9 @@ def _train(run: Run) -> Path:
     return run.out
 
 
-def setup(cfg: dict) -> Run:
-    """Check the settings, seed, build the policy and optimizer, and restore a checkpoint; writes nothing."""
+def setup(cfg: dict, announce: bool = True) -> Run:
+    """Check the settings, seed, build the policy and optimizer, and restore a checkpoint; writes nothing.
+    ``announce``: say what it found (a resume, a long budget, the weights it starts from)."""
     device = check_train_config(cfg)
     rank, world_size, device = init_distributed(device)
     if cfg["torch_threads"]:
@@ -142,7 +143,7 @@ def setup(cfg: dict) -> Run:
     steps_per_update = ppo.rollout * cfg["num_envs"] * world_size
     num_updates = max(1, cfg["total_steps"] // steps_per_update)
     out = Path(cfg["out"] or f"runs/rl/{run_name(cfg)}")
-    if cfg["total_steps"] > LONG_RUN_STEPS and rank == 0:  # say what it means before it starts
+    if cfg["total_steps"] > LONG_RUN_STEPS and rank == 0 and announce:  # say what it means before it starts
         days = cfg["total_steps"] / PPO_STEPS_PER_S / 86400
         print(
             f"total_steps={cfg['total_steps']}: about {days:.0f} days at {PPO_STEPS_PER_S} steps/s (PPO on one core "
@@ -158,13 +159,13 @@ def setup(cfg: dict) -> Run:
     optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps, fused=True)  # fused: 5x faster steps on CPU
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
     if ckpt is not None:
-        restore(run, ckpt)
+        restore(run, ckpt, announce)
     elif cfg.get("init_from"):
-        start_from(policy, Path(cfg["init_from"]), cfg)
+        start_from(policy, Path(cfg["init_from"]), cfg, announce)
     return run
 
 
-def start_from(policy: ActorCritic, path: Path, cfg: dict) -> None:
+def start_from(policy: ActorCritic, path: Path, cfg: dict, announce: bool = True) -> None:
     """A curriculum's next stage: the weights of another run's policy (the same model, any task's
     episodes); the optimizer starts afresh."""
     blob = checkpoint.load(path)
@@ -175,7 +176,8 @@ def start_from(policy: ActorCritic, path: Path, cfg: dict) -> None:
         ]
         raise UsageError(f"init_from={path} holds another model ({'; '.join(differ[:3])}): train this one from scratch")
     load_state(path, policy, blob["policy"], cfg)
-    print(f"started from the weights of {path}")
+    if announce:
+        print(f"started from the weights of {path}")
 
 
 def init_distributed(device: torch.device) -> tuple[int, int, torch.device]:
@@ -314,7 +316,7 @@ def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
     return ckpt
 
 
-def restore(run: Run, ckpt: dict) -> None:
+def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
     path, training = run.out / "checkpoint.pt", ckpt["training"]
     load_state(path, run.policy, ckpt["policy"], run.cfg)
     load_state(path, run.optimizer, training["optimizer"], run.cfg)
@@ -323,7 +325,8 @@ def restore(run: Run, ckpt: dict) -> None:
         run.rng.bit_generator.state = training["rng"]
         run.resume_point = training.get("resume_point")
     done = " (all of them: nothing left to train)" if run.start_update == run.num_updates else ""
-    print(f"resumed {run.out} at update {run.start_update}/{run.num_updates}{done}")
+    if announce:
+        print(f"resumed {run.out} at update {run.start_update}/{run.num_updates}{done}")
 
 
 def load_state(path: Path, module, state: dict, cfg: dict) -> None:
