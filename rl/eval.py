@@ -53,7 +53,9 @@ class RandomPolicy:
         return torch.zeros(starts.shape[1], len(Action), device=self.device), None, state, {}
 
 
-def _frame(env: InteractiveNavEnv, obs: dict, trail: list, size: int = 320) -> np.ndarray:
+def _frame(env: InteractiveNavEnv, obs: dict, trail: list, caption: str = "", size: int = 320) -> np.ndarray:
+    """The agent's view beside the top-down map, ``caption`` (the step and the action that led here)
+    written over the view."""
     world = env.world
     view = cv2.resize(obs["rgb"], (size, size), interpolation=cv2.INTER_NEAREST)
     plan = top_down(world, SCALE)
@@ -70,6 +72,9 @@ def _frame(env: InteractiveNavEnv, obs: dict, trail: list, size: int = 320) -> n
     plan = cv2.resize(plan, (int(plan.shape[1] * s), int(plan.shape[0] * s)))
     canvas = np.full((size, size, 3), 255, np.uint8)
     canvas[: plan.shape[0], : plan.shape[1]] = plan
+    if caption:
+        cv2.rectangle(view, (0, 0), (size, 22), (0, 0, 0), -1)
+        cv2.putText(view, caption, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return np.hstack([view, canvas])
 
 
@@ -97,6 +102,10 @@ class _Episode:
     generator: torch.Generator  # its own action draws: its outcome does not depend on its batch
     frames: list | None  # video frames, for the first few episodes
     trail: list = field(default_factory=list)
+    actions: list = field(default_factory=list)  # the names of the actions taken, for the captions
+
+    def caption(self) -> str:
+        return f"step {len(self.actions)}" + (f" after {self.actions[-1]}" if self.actions else ": start")
 
 
 def episode_generator(seed: int, index: int, device: torch.device) -> torch.Generator:
@@ -147,7 +156,7 @@ def evaluate(
             a, slot = envs[i].world.agent_pose, slots[i]
             slot.trail.append((a.x, a.y))
             if slot.frames is not None:
-                slot.frames.append(_frame(envs[i], slot.obs, slot.trail))
+                slot.frames.append(_frame(envs[i], slot.obs, slot.trail, slot.caption()))
         seen = [slots[i].obs for i in active]
         if masks is not None:
             seen = masks.batch(
@@ -168,10 +177,12 @@ def evaluate(
             else:
                 action = int(torch.multinomial(torch.softmax(logits[j].float(), -1), 1, generator=slot.generator))
             slot.obs, _, term, trunc, info = envs[i].step(action)
+            slot.actions.append(Action(action).name)
             if term or trunc:
                 results[slot.index] = info["metrics"]
                 if slot.frames is not None and video_dir is not None:
-                    slot.frames.append(_frame(envs[i], slot.obs, slot.trail))
+                    outcome = "success" if info["metrics"]["success"] else "failure"
+                    slot.frames.append(_frame(envs[i], slot.obs, slot.trail, f"{slot.caption()}: {outcome}"))
                     _write_video(video_dir / f"{envs[i].spec_now.episode_id}.mp4", slot.frames)
                 start(i)
     return summarise(results)
