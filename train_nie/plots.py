@@ -28,26 +28,33 @@ def loss_curves(metrics_csv: Path, out: Path) -> dict[str, tuple]:
         pts = [(int(r["step"]), float(r[col])) for r in rows if r.get(col) not in (None, "")]
         return zip(*pts) if pts else ((), ())
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, push) = plt.subplots(1, 2, figsize=(12, 4))
     drawn = {}
     steps, values = series("train/loss")
     ax.plot(steps, values, lw=0.8, alpha=0.6, label="train NIE")
     drawn["train/loss"] = steps
-    for col, style, label in (
-        ("val/loss", "o-", "val NIE"),
-        ("val/static", "--", "val static"),
-        ("val/egomotion", ":", "val ego-motion only"),
-    ):
-        steps, values = series(col)
-        if steps:
-            ax.plot(steps, values, style, label=label)
-            drawn[col] = steps
-    ax.set_xlabel("step")
-    ax.set_ylabel("keypoint L1 per coordinate (m)")
-    ax.set_yscale("log")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title("NIE pretraining")
+    # every transition (navigation steps are most: there ego-motion alone is exact), and the pushes
+    # alone, where what the engine learnt about objects shows
+    panels = (
+        (ax, "", "NIE pretraining: every validation transition"),
+        (push, "push/", "pushes only: where objects move"),
+    )
+    for axis, part, title in panels:
+        for col, style, label in (
+            (f"val/{part}loss" if not part else f"val/{part}nie", "o-", "val NIE"),
+            (f"val/{part}static", "--", "val static"),
+            (f"val/{part}egomotion", ":", "val ego-motion only"),
+        ):
+            steps, values = series(col)
+            if steps:
+                axis.plot(steps, values, style, label=label)
+                drawn[col] = steps
+        axis.set_xlabel("step")
+        axis.set_ylabel("keypoint L1 per coordinate (m)")
+        axis.set_yscale("log")
+        axis.grid(alpha=0.3)
+        axis.legend()
+        axis.set_title(title)
     fig.tight_layout()
     save_figure_atomic(fig, out, dpi=120)
     return drawn
