@@ -4,9 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint format bench clean
+.PHONY: demo test test-slow lint format bench clean venv
+
+venv $(VENV): $(STAMP)  ## only set up .venv (make .venv works too)
 
 $(STAMP): pyproject.toml
+	@echo "setting up $(VENV): torch and the other dependencies (the first time: a few minutes)"
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	# torch first, pinned: this exact version is a CPU build on local disk.
