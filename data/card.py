@@ -8,11 +8,12 @@ from data.atomic import write_text_atomic
 from data.schema import FIELDS, SCHEMA_VERSION
 
 
-def _fmt_bytes(n: float) -> str:
+def format_bytes(n: float) -> str:
+    """Sizes in SI units (1 MB = 10^6 bytes), the same in the card, data.inspect and the docs."""
     for unit in ("B", "KB", "MB", "GB"):
-        if n < 1024 or unit == "GB":
+        if n < 1000 or unit == "GB":
             return f"{n:.1f} {unit}"
-        n /= 1024
+        n /= 1000
     return f"{n:.1f} GB"
 
 
@@ -53,7 +54,7 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         + _short_line(stats.get("episodes_short_of_objects", [])),
         "- files: "
         + ", ".join(
-            f"{fmt} {_fmt_bytes(b)} ({_fmt_bytes(b / max(rows, 1))} per transition)" for fmt, b in sizes.items()
+            f"{fmt} {format_bytes(b)} ({format_bytes(b / max(rows, 1))} per transition)" for fmt, b in sizes.items()
         ),
         f"- schema version {SCHEMA_VERSION}; code `{manifest['code_version']}`; seed {manifest['seed']}; "
         f"created {manifest['created_utc']}",

@@ -17,6 +17,7 @@ import numpy as np
 
 from cli import UsageError, run_main
 from data.atomic import write_image_atomic
+from data.card import format_bytes
 from data.readers import iter_shard, load_manifest, shard_files
 from sim.actions import Action
 from sim.camera import Intrinsics, project
@@ -40,7 +41,8 @@ def summary(root: Path) -> str:
     for fmt in ("parquet", "mcap"):
         size = sum(s["files"][fmt]["bytes"] for s in manifest["shards"] if fmt in s["files"])
         if size:
-            lines.append(f"{fmt}: {size / 1e6:.1f} MB, {size / manifest['rows'] / 1e3:.1f} KB per transition")
+            per = format_bytes(size / manifest["rows"])
+            lines.append(f"{fmt}: {format_bytes(size)}, {per} per transition")
     return "\n".join(lines)
 
 
