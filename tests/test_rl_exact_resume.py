@@ -152,7 +152,7 @@ def checkpointed_update(out):
         return 0
 
 
-@pytest.mark.parametrize("vector", ["sync", "async"])
+@pytest.mark.parametrize("vector", ["sync", pytest.param("async", marks=pytest.mark.slow)])  # async in-process above
 def test_sigkill_and_rerun_gives_the_uninterrupted_run(tmp_path, episodes_file, reference, vector):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "rl.train", *args(episodes_file, out, f"vector={vector}")]
