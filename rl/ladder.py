@@ -52,7 +52,7 @@ def summarise_rungs(records: dict[str, list[dict]]) -> dict:
     from rl.results import summarise, summarise_comparisons
 
     out = {}
-    for rung in rungs_of(records):
+    for rung in rungs_of(records):  # sorted: in budget order
         records_then = at_rung(records, rung)
         methods = summarise(records_then)
         steps = sorted(
@@ -77,10 +77,11 @@ def markdown_rungs(rungs: dict, suite: str, labels: dict[str, str]) -> str:
     from rl.results import markdown, markdown_comparisons
 
     parts = []
-    for rung, summary in rungs.items():
+    for rung in sorted(rungs, key=int):  # in budget order (summary.json keeps its keys sorted as text)
+        summary = rungs[rung]
         steps = ", ".join(map(str, summary["steps"]))
         parts.append(f"#### At {int(rung) // 1000}k env steps (policies kept at {steps} steps)\n")
-        parts.append(markdown(summary["methods"], f"{suite} at {int(rung) // 1000}k", labels))
+        parts.append(markdown(summary["methods"], suite, labels))
         if summary["comparisons"]:
             parts.append(markdown_comparisons(summary["comparisons"], labels))
     return "\n".join(parts)
@@ -102,6 +103,7 @@ def plot_sample_efficiency(rungs: dict, out: Path, title: str, labels: dict[str,
     from data.atomic import save_figure_atomic
     from rl.plot_style import method_style
 
+    rungs = {rung: rungs[rung] for rung in sorted(rungs, key=int)}  # in budget order
     fig, axes = plt.subplots(1, 2, figsize=(12.5, 4.2))
     steps = {rung: s["steps"][0] if s["steps"] else int(rung) for rung, s in rungs.items()}
     methods = [m for m in labels if m != RANDOM and all(m in s["methods"] for s in rungs.values())]
