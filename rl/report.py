@@ -47,6 +47,8 @@ def method_label(method: str) -> str:
     nie, _, engine = nie.partition("-")
     if model not in zoo.model_names():
         return method
+    if nie and nie not in config_group("nie") and method.replace("-", "_") in zoo.model_names():
+        return zoo.zoo_model(method.replace("-", "_")).label  # a zoo model's own name (nie-detached: nie_detached)
     label = zoo.zoo_model(model).label
     extra = config_group("nie").get(nie, {}).get("label") if nie else None
     if extra and engine:

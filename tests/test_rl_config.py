@@ -103,3 +103,11 @@ def test_reward_terms_are_the_tasks(task, step, opened):
     assert (cfg["task"]["rewards"]["step"], cfg["task"]["rewards"]["opened"]) == (step, opened)
     over = OmegaConf.to_container(compose("rl_train", [f"task={task}", "task.rewards.step=-1"]), resolve=True)
     assert over["task"]["rewards"]["step"] == -1
+
+
+def test_the_diagnosis_variants_are_labelled_by_their_zoo_models():
+    from rl.report import method_label
+
+    assert method_label("nie-detached") == "NIE, summary detached"
+    assert method_label("nie-own-encoder") == "NIE, own encoder"
+    assert method_label("nie-thawed") == "NIE (pretrained, frozen then joint)"
