@@ -179,18 +179,20 @@ def test_every_case_of_the_bad_inputs_bench_is_as_a_user_should_see_it(tmp_path)
     assert failed == []
 
 
-def test_every_writer_of_a_run_folder_refuses_one_in_use(tmp_path, episodes_file):
+def test_every_writer_of_a_run_folder_refuses_one_in_use(tmp_path, episodes_file, monkeypatch):
     """train_nie and train_seg (training.run_folder), rl.episodes and rl.eval hold their folder as
     rl.train does (whose test runs two real processes): the second one is told who holds it."""
+    import data.readers
     from data.atomic import FolderInUse, try_lock
     from rl.eval import run_eval
     from training.run_folder import resumable_run
 
+    monkeypatch.setattr(data.readers, "load_manifest", lambda path: {"fingerprint": "f" * 64})  # any dataset
     out = tmp_path / "run"
     with try_lock(out / ".lock"):
         cfg = {"out": str(out), "data": "d", "resume": True, "max_epochs": 1, "seed": 0}
         with pytest.raises(FolderInUse, match=rf"out={out} is in use by pid {os.getpid()}"):
-            with resumable_run(cfg, {"fingerprint": "f" * 64}, ("seed",)):
+            with resumable_run(cfg, ("seed",)):
                 pass
         done = subprocess.run(
             [sys.executable, "-m", "rl.episodes", "task=objplace", "count=1", f"out={out}", "progress=false"],

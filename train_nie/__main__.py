@@ -22,7 +22,6 @@ import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml
 from cli import UsageError, hydra_command
 from data.atomic import atomic_path, write_json_atomic
 from data.dataset import TransitionDataModule
-from data.readers import load_manifest
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
 from training.resume import AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV
@@ -33,17 +32,12 @@ RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "nie")
 
 
 def train(cfg: dict) -> dict:
-    data = Path(cfg["data"])
-    manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
-    with resumable_run(cfg, manifest, RESULT_KEYS) as run:
-        return _fit(cfg, data, manifest, run)
+    with resumable_run(cfg, RESULT_KEYS) as run:  # the dataset, the folder's lock, threads and seeds
+        return _fit(cfg, run)
 
 
-def _fit(cfg: dict, data: Path, manifest: dict, run: RunFolder) -> dict:
-    out, last, resume, keep_rows = run.out, run.last, run.resume, run.keep_rows
-    if cfg["torch_threads"]:
-        torch.set_num_threads(cfg["torch_threads"])
-    L.seed_everything(cfg["seed"], workers=True)
+def _fit(cfg: dict, run: RunFolder) -> dict:
+    data, manifest, out, last, resume, keep_rows = run.data, run.manifest, run.out, run.last, run.resume, run.keep_rows
     dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
     dm.setup()
     for split in ("train", "val"):

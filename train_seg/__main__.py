@@ -16,13 +16,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import lightning as L
-import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 
 import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
 from cli import UsageError, hydra_command
 from data.atomic import write_text_atomic
-from data.readers import load_manifest
 from nie_models.segmenter import save_segmenter
 from train_seg.data import SegmentationData
 from train_seg.module import SegmenterTraining
@@ -35,17 +33,12 @@ RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "model
 
 
 def train(cfg: dict) -> dict:
-    data = Path(cfg["data"])
-    manifest = load_manifest(data)  # a clear error if DIR is not a finished dataset
-    with resumable_run(cfg, manifest, RESULT_KEYS) as run:
-        return _fit(cfg, data, manifest, run)
+    with resumable_run(cfg, RESULT_KEYS) as run:  # the dataset, the folder's lock, threads and seeds
+        return _fit(cfg, run)
 
 
-def _fit(cfg: dict, data: Path, manifest: dict, run: RunFolder) -> dict:
-    out, last, resume, keep_rows = run.out, run.last, run.resume, run.keep_rows
-    if cfg["torch_threads"]:
-        torch.set_num_threads(cfg["torch_threads"])
-    L.seed_everything(cfg["seed"], workers=True)
+def _fit(cfg: dict, run: RunFolder) -> dict:
+    data, manifest, out, last, resume, keep_rows = run.data, run.manifest, run.out, run.last, run.resume, run.keep_rows
     dm = SegmentationData(
         data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"], cfg["shuffle_window"]
     )

@@ -24,6 +24,8 @@ IDENTITY_FILE = "run.json"
 
 @dataclass
 class RunFolder:
+    data: Path  # the dataset trained on
+    manifest: dict  # its manifest
     out: Path
     last: Path  # the checkpoint a rerun resumes from
     resume: bool  # whether this run resumes it
@@ -31,9 +33,17 @@ class RunFolder:
 
 
 @contextlib.contextmanager
-def resumable_run(cfg: dict, manifest: dict, result_keys: tuple[str, ...]):
-    """Hold ``cfg["out"]`` for the run (a second process gets "in use by pid N"), check it holds this
-    run, and say whether and from where it resumes."""
+def resumable_run(cfg: dict, result_keys: tuple[str, ...]):
+    """Read ``cfg["data"]``'s manifest (a clear error if it is no finished dataset), hold ``cfg["out"]``
+    for the run (a second process gets "in use by pid N"), check it holds this run, say whether and
+    from where it resumes, and set the torch threads and the seeds as every trainer does."""
+    import lightning as L
+    import torch
+
+    from data.readers import load_manifest
+
+    data = Path(cfg["data"])
+    manifest = load_manifest(data)
     out = Path(cfg["out"])
     identity = {"dataset": str(cfg["data"]), "dataset_fingerprint": manifest["fingerprint"]}
     identity["settings"] = {k: cfg[k] for k in result_keys}
@@ -53,7 +63,10 @@ def resumable_run(cfg: dict, manifest: dict, result_keys: tuple[str, ...]):
                 )
         remove_stale_temporaries(out / "checkpoints")  # of a save that was killed
         write_json_atomic(out / IDENTITY_FILE, identity)
-        yield RunFolder(out, last, resume, keep_rows)
+        if cfg.get("torch_threads"):
+            torch.set_num_threads(cfg["torch_threads"])
+        L.seed_everything(cfg["seed"], workers=True)
+        yield RunFolder(data, manifest, out, last, resume, keep_rows)
 
 
 def check_identity(out: Path, identity: dict) -> None:
