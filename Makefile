@@ -18,9 +18,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)  ## the whole pipeline on small settings, then a trained agent at work
-	$(BIN)/python -m sim.show kitchen_01 --out view.png
-	$(BIN)/python -m collect --scenes kitchens
-	$(BIN)/python -m data.inspect datasets/kitchens
+	$(BIN)/python -m sim.show scene=kitchen_01 out=view.png
+	$(BIN)/python -m collect scenes=kitchens
+	$(BIN)/python -m data.inspect dataset=datasets/kitchens
 	$(BIN)/python -m train_nie data=datasets/kitchens
 	$(BIN)/python -m rl.episodes task=obsnav split=train scenes=kitchens count=40 workers=2
 	$(BIN)/python -m rl.episodes task=obsnav split=test scenes=kitchens count=10

@@ -76,25 +76,25 @@ def cases() -> list[Case]:
         ),
         Case(
             "collect resolution=100000",
-            ["-m", "collect", "--scenes", "kitchen_01", "resolution=100000", "out={w}/huge"],
+            ["-m", "collect", "scenes=kitchen_01", "resolution=100000", "out={w}/huge"],
             "resolution=100000 is too large",
             no_folder="{w}/huge",
         ),
         Case(
             "collect fov_deg=0",
-            ["-m", "collect", "--scenes", "kitchen_01", "world.camera.fov_deg=0", "out={w}/fov0"],
+            ["-m", "collect", "scenes=kitchen_01", "world.camera.fov_deg=0", "out={w}/fov0"],
             "fov_deg=0",
             no_folder="{w}/fov0",
         ),
         Case(
             "collect fov_deg=180",
-            ["-m", "collect", "--scenes", "kitchen_01", "world.camera.fov_deg=180", "out={w}/fov180"],
+            ["-m", "collect", "scenes=kitchen_01", "world.camera.fov_deg=180", "out={w}/fov180"],
             "fov_deg=180",
             no_folder="{w}/fov180",
         ),
         Case(
             "collect fov_deg=-30",
-            ["-m", "collect", "--scenes", "kitchen_01", "world.camera.fov_deg=-30", "out={w}/fovneg"],
+            ["-m", "collect", "scenes=kitchen_01", "world.camera.fov_deg=-30", "out={w}/fovneg"],
             "fov_deg=-30",
             no_folder="{w}/fovneg",
         ),
@@ -128,17 +128,17 @@ def cases() -> list[Case]:
         ),
         Case(
             "a NaN in a record",
-            ["-m", "rl.report", "{w}/nan_suite", "--out", "{w}/report"],
+            ["-m", "rl.report", "dir={w}/nan_suite", "out={w}/report"],
             "test.overall.fdt is not a finite number",
         ),
         Case(
             "a truncated record",
-            ["-m", "rl.report", "{w}/torn_suite", "--out", "{w}/report"],
+            ["-m", "rl.report", "dir={w}/torn_suite", "out={w}/report"],
             "seed0.json: truncated or not JSON",
         ),
         Case(
             "data.validate on a dataset being collected",
-            ["-m", "data.validate", "{w}/collecting"],
+            ["-m", "data.validate", "dataset={w}/collecting"],
             "being collected by pid",
             code=1,
         ),
@@ -154,7 +154,7 @@ def cases() -> list[Case]:
 
 def prepare(work: Path) -> None:
     """What the cases need: episodes, a trained run, damaged files, a dataset being collected."""
-    from rl.episodes import load_episodes, write
+    from rl.episode_file import load_episodes, write
     from rl.tasks import GenerationConfig, generate_objplace
     from sim.config import WorldConfig
     from sim.world import World

@@ -23,7 +23,8 @@ import torch  # noqa: E402
 from nie_models import zoo  # noqa: E402
 from rl import checkpoint  # noqa: E402
 from rl.env import InteractiveNavEnv  # noqa: E402
-from rl.episodes import generate, load_episodes  # noqa: E402
+from rl.episode_file import load_episodes  # noqa: E402
+from rl.episodes import generate  # noqa: E402
 from rl.eval import evaluate  # noqa: E402
 from rl.tasks import GenerationConfig  # noqa: E402
 

@@ -75,7 +75,7 @@ def rendering(cpu: bool, failures: list[str]) -> None:
 
 def nie_epoch(tmp: Path, cpu: bool, failures: list[str]) -> Path:
     data = tmp / "dataset"
-    collect = ["collect", "--scenes", NIE_SCENES, "episodes_per_scene=2", "steps_per_episode=20"]
+    collect = ["collect", f"scenes={NIE_SCENES}", "episodes_per_scene=2", "steps_per_episode=20"]
     collect += ["resolution=64", "format=parquet", "progress=false", f"out={data}"]
     command("collect (tiny dataset)", collect, 300, failures)
     engine = tmp / "nie.pt"

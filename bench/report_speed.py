@@ -7,9 +7,9 @@ First, for one pair of the suite's committed records (the table's: a method's SR
 first such pair), and for a pair with a real interval (that method against itself, its runs and scenes
 turned round), the seconds of the old computation (``_interval_estimates`` with rliable's
 ``metrics.probability_of_improvement``) and of the new one at ``BOOTSTRAP_REPS`` resamples, their
-ratio, and whether their (point, low, high) are equal. Then ``python -m rl.report SUITE`` cold, once
+ratio, and whether their (point, low, high) are equal. Then ``python -m rl.report dir=SUITE`` cold, once
 with the new computation and once with the old one patched back in: each on a copy of the suite in a
-temporary folder, with a fresh ``--out`` (so no p_improvement_cache.json to reuse: cold by
+temporary folder, with a fresh ``out=`` (so no p_improvement_cache.json to reuse: cold by
 construction) and no project README to renew, so nothing committed is written; the two summary.json
 files must be equal.
 """
@@ -71,7 +71,7 @@ def cold_report(suite: Path, code: list[str], tmp: Path, name: str) -> tuple[flo
     shutil.copytree(suite, copy)
     out = tmp / name / "report"  # does not exist yet: no cache
     env = os.environ | {"OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-    args = [str(copy), "--out", str(out), "--readme", str(tmp / "no_README.md")]
+    args = [f"dir={copy}", f"out={out}", f"readme={tmp / 'no_README.md'}"]
     start = time.perf_counter()
     subprocess.run([sys.executable, *code, *args], check=True, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
     seconds = time.perf_counter() - start
@@ -107,7 +107,9 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             new_r, new_summary = cold_report(suite, ["-m", "rl.report"], Path(tmp), "new")
             old_r, old_summary = cold_report(suite, ["-c", OLD_REPORT], Path(tmp), "old")
-        print(f"cold `python -m rl.report {suite.name}`: old {old_r:.1f} s, new {new_r:.1f} s ({old_r / new_r:.1f} x)")
+        print(
+            f"cold `python -m rl.report dir={suite.name}`: old {old_r:.1f} s, new {new_r:.1f} s ({old_r / new_r:.1f} x)"
+        )
         print(f"summary.json the same with both: {old_summary == new_summary}")
     return 0
 

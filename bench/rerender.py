@@ -67,7 +67,7 @@ def main() -> None:
         for res in args.resolutions:
             out = Path(tmp) / f"rerendered_{res}"
             start = time.perf_counter()
-            rerender_main([str(source), f"out={out}", f"resolution={res}", "progress=false"])
+            rerender_main([f"src={source}", f"out={out}", f"resolution={res}", "progress=false"])
             rate = collected / (time.perf_counter() - start)
             n, seconds = bare_renders(source, res)
             render_rate = n / seconds

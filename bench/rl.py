@@ -52,7 +52,8 @@ from cli import compose  # noqa: E402
 from nie_models import zoo  # noqa: E402
 from nie_models.keypoints import NUM_KEYPOINTS  # noqa: E402
 from rl.env import InteractiveNavEnv  # noqa: E402
-from rl.episodes import generate, write  # noqa: E402
+from rl.episode_file import write  # noqa: E402
+from rl.episodes import generate  # noqa: E402
 from rl.ppo import PPOConfig, advantages, update  # noqa: E402
 from rl.rollout import Rollout  # noqa: E402
 from rl.tasks import GenerationConfig  # noqa: E402

@@ -57,6 +57,16 @@ def compose(config_name: str, overrides: list[str] = ()) -> DictConfig:
         return hydra_compose(config_name=config_name, overrides=list(overrides))
 
 
+def config_group(group: str) -> dict[str, dict]:
+    """The options of a config group in conf/ (``task``, ``model``, ``nie``) by name, as written."""
+    options = {}
+    for path in sorted((CONF_DIR / group).glob("*.yaml")):
+        node = OmegaConf.to_container(OmegaConf.load(path))
+        node.pop("defaults", None)
+        options[path.stem] = node.get(group, node) if group == "nie" else node  # nie files are @package _global_
+    return options
+
+
 def fail(message) -> NoReturn:
     """The end of every bad input: one line on stderr, exit status 2."""
     lines = [line.strip() for line in str(message).splitlines() if line.strip()]
@@ -93,8 +103,10 @@ def hydra_command(
     job: Callable[[dict], None],
     errors: tuple[type[Exception], ...] = USER_ERRORS,
     rewrite_argv: Callable[[list[str]], list[str]] | None = None,
+    typed: bool = False,
 ) -> Callable[[], None]:
-    """The ``main`` of a Hydra command: ``job`` gets the resolved config as a plain dict.
+    """The ``main`` of a Hydra command: ``job`` gets the resolved config as a plain dict, or with
+    ``typed`` as its schema's dataclass (``OmegaConf.to_object``: ``cfg.ppo.lr``, checked on the way in).
 
     ``python -m pkg`` calls the returned function; ``-m`` multiruns, ``--cfg job``
     and launchers work as in any Hydra app.
@@ -104,7 +116,7 @@ def hydra_command(
     @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base="1.3")
     def _main(cfg: DictConfig) -> None:
         try:
-            job(OmegaConf.to_container(cfg, resolve=True))
+            job(OmegaConf.to_object(cfg) if typed else OmegaConf.to_container(cfg, resolve=True))
         except errors as err:
             fail(err)
 

@@ -1,8 +1,10 @@
-"""``python -m collect --scenes kitchens [Hydra overrides]``.
+"""``python -m collect scenes=kitchens [Hydra overrides]``.
 
-``--scenes`` is sugar for the Hydra override ``scenes=...``; everything else is
-plain Hydra (``workers=2 out=DIR resolution=128``, ``--cfg job``, ``-m`` with a
-launcher). See conf/collect.yaml.
+Plain Hydra (``workers=2 out=DIR resolution=128``, ``--cfg job``, ``-m`` with a
+launcher); see conf/collect.yaml and docs/settings.md. A comma list of scenes
+is one selection (``scenes=living_rooms,bedrooms``), not a sweep, unless ``-m``
+is given. ``--scenes kitchens``, the spelling of the project's brief, is the
+same as ``scenes=kitchens``.
 """
 
 from __future__ import annotations
@@ -12,18 +14,21 @@ from cli import fail, hydra_command
 
 
 def _rewrite_argv(argv: list[str]) -> list[str]:
-    """Turn ``--scenes X`` / ``--scenes=X`` into the override ``scenes=X``."""
+    """``--scenes X`` / ``--scenes=X`` as the override ``scenes=X``; a comma list quoted: one value, not a sweep."""
+    multirun = any(a in ("-m", "--multirun") for a in argv)
     out, i = [], 0
     while i < len(argv):
         arg = argv[i]
         if arg == "--scenes":
             if i + 1 >= len(argv):
-                fail("--scenes needs a value, e.g. --scenes kitchens")
-            out.append(f"scenes='{argv[i + 1]}'")  # quoted: a comma list is one value, not a sweep
-            i += 2
-            continue
-        if arg.startswith("--scenes="):
-            arg = "scenes='" + arg.split("=", 1)[1] + "'"
+                fail("--scenes needs a value, e.g. scenes=kitchens")
+            arg, i = f"--scenes={argv[i + 1]}", i + 1
+        if arg.startswith("--scenes="):  # as it always was: one selection, -m or not
+            arg = "scenes='" + arg.partition("=")[2] + "'"
+        elif arg.startswith("scenes=") and not multirun:
+            value = arg.partition("=")[2]
+            if "," in value and value[:1] not in ("'", '"', "["):
+                arg = f"scenes='{value}'"
         out.append(arg)
         i += 1
     # Hydra wants its flags before the overrides; let -m go anywhere.

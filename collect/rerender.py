@@ -1,4 +1,4 @@
-"""``python -m collect.rerender SRC out=DST [resolution=N] [world.camera.renderer=egl] ...``
+"""``python -m collect.rerender src=SRC out=DST [resolution=N] [world.camera.renderer=egl] ...``
 
 The command; the record source that renders a stored shard again is ``collect.replay``.
 Re-rendering from stored state: each transition of a collected dataset is
@@ -23,6 +23,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from cli import UsageError
+from cli.args import key_value_only
 from collect.run import collect
 from data.readers import load_manifest
 
@@ -55,12 +56,16 @@ def rerender_config(source: str | Path, overrides: list[str]) -> dict:
     return config
 
 
+USAGE = "python -m collect.rerender src=DATASET [out=DST] [resolution=N] [world.camera.renderer=egl]"
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    if not args or args[0].startswith("-") or "=" in args[0]:
-        raise UsageError("usage: python -m collect.rerender SRC [out=DST] [resolution=N] [world.camera.renderer=egl]")
-    out = collect(rerender_config(args[0], args[1:]))
-    print(f"re-rendered {args[0]} into {out}")
+    args = key_value_only(sys.argv[1:] if argv is None else list(argv), "collect.rerender", positional="src")
+    sources = [a.partition("=")[2] for a in args if a.startswith("src=")]
+    if len(sources) != 1:
+        raise UsageError(f"name the dataset to re-render once, as src=DIR: {USAGE}")
+    out = collect(rerender_config(sources[0], [a for a in args if not a.startswith("src=")]))
+    print(f"re-rendered {sources[0]} into {out}")
     return 0
 
 

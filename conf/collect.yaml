@@ -1,4 +1,4 @@
-# python -m collect --scenes kitchens [overrides]
+# python -m collect scenes=kitchens [overrides]
 # Random-policy transitions into Parquet (training) and MCAP (inspection) shards.
 # Every setting, with its default and what it means: collect.config.CollectConfig
 # (episode.*: collect.episode.EpisodeConfig; world.*: sim.config.WorldConfig).

@@ -1,4 +1,4 @@
-# python -m sim.show SCENE --out view.png [overrides]
+# python -m sim.show scene=kitchen_01 out=view.png [world.camera.resolution=128 ...]
 defaults:
   - world: default
   - _self_

@@ -135,7 +135,8 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         f"sample = TransitionDataset('{out}', split='train')[0]",
         "```",
         "",
-        "Check integrity with `python -m data.validate DIR`; look at samples with `python -m data.inspect DIR`.",
+        "Check integrity with `python -m data.validate dataset=DIR`; look at samples with "
+        "`python -m data.inspect dataset=DIR`.",
         "",
         "## Columns",
         "",
@@ -156,7 +157,7 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         "## How it was made",
         "",
         "```bash",
-        f"python -m collect --scenes {cfg['scenes']} episodes_per_scene={cfg['episodes_per_scene']} "
+        f"python -m collect scenes={cfg['scenes']} episodes_per_scene={cfg['episodes_per_scene']} "
         f"steps_per_episode={cfg['steps_per_episode']} resolution={cfg['resolution']} seed={cfg['seed']}",
         "```",
         "",

@@ -1,18 +1,19 @@
-"""``python -m data.convert DATASET``: add Parquet shards made from the MCAP shards.
+"""``python -m data.convert dataset=DIR [force=true]``: add Parquet shards made from the MCAP shards.
 
 For a dataset collected with ``format=mcap``, each MCAP shard is read (CRCs
 checked) and written as a Parquet shard with the same records; the shard's
 sidecar and the manifest are updated to list the new files. Shards that
-already have Parquet are left alone unless ``--force``.
+already have Parquet are left alone unless ``force=true``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from cli import run_main
+from cli.args import settings
 from data.atomic import atomic_path, sha256_of, write_json_atomic
 from data.card import write_card
 from data.errors import ShardError
@@ -57,11 +58,16 @@ def convert(root: str | Path, force: bool = False) -> int:
     return converted
 
 
+@dataclass
+class ConvertConfig:
+    """Every setting of ``python -m data.convert``."""
+
+    dataset: str = "???"  # dataset directory collected with format=mcap
+    force: bool = False  # rewrite Parquet shards that exist already
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m data.convert", description=__doc__.split("\n\n")[0])
-    parser.add_argument("dataset")
-    parser.add_argument("--force", action="store_true", help="rewrite Parquet shards that exist already")
-    args = parser.parse_args(argv)
+    args = settings(ConvertConfig, argv, "data.convert", positional="dataset")
     n = convert(args.dataset, args.force)
     print(f"{args.dataset}: converted {n} shard(s) from MCAP to Parquet")
     return 0

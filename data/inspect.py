@@ -1,4 +1,4 @@
-"""``python -m data.inspect DATASET [--out samples.png]``: a summary and a look.
+"""``python -m data.inspect dataset=DIR [out=samples.png]``: a summary and a look.
 
 Prints what the manifest and stats say (rows, splits, actions, pushes, sizes)
 and draws sample transitions: the view before the action beside the view
@@ -8,14 +8,15 @@ position before to its position after, projected into the image.
 
 from __future__ import annotations
 
-import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from cli import UsageError, run_main
+from cli.args import settings
 from data.atomic import write_image_atomic
 from data.card import format_bytes
 from data.readers import iter_shard, load_manifest, shard_files
@@ -111,13 +112,18 @@ def sample_sheet(root: Path, count: int = 8, seed: int = 0, columns: int = 2) ->
     return np.vstack(rows)
 
 
+@dataclass
+class InspectConfig:
+    """Every setting of ``python -m data.inspect``."""
+
+    dataset: str = "???"  # dataset directory (holds manifest.json)
+    out: str | None = None  # PNG of sample transitions (default <dataset>/samples.png)
+    count: int = 8  # transitions drawn
+    seed: int = 0  # which transitions
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m data.inspect", description=__doc__.split("\n\n")[0])
-    parser.add_argument("dataset")
-    parser.add_argument("--out", default=None, help="PNG of sample transitions (default DATASET/samples.png)")
-    parser.add_argument("--count", type=int, default=8)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
+    args = settings(InspectConfig, argv, "data.inspect", positional="dataset")
     root = Path(args.dataset)
     print(summary(root))
     sheet = sample_sheet(root, args.count, args.seed)

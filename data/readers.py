@@ -70,7 +70,7 @@ def shard_files(root: str | Path, fmt: str) -> list[Path]:
     files = [root / s["files"][fmt]["path"] for s in manifest["shards"] if fmt in s["files"]]
     if not files:
         have = sorted({f for s in manifest["shards"] for f in s["files"]})
-        hint = "; add them with `python -m data.convert DIR`" if fmt == "parquet" and "mcap" in have else ""
+        hint = "; add them with `python -m data.convert dataset=DIR`" if fmt == "parquet" and "mcap" in have else ""
         raise FileNotFoundError(f"{root} has no {fmt} shards (it has: {', '.join(have) or 'none'}){hint}")
     return files
 

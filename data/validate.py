@@ -1,4 +1,4 @@
-"""``python -m data.validate DATASET``: check a dataset against its manifest.
+"""``python -m data.validate dataset=DIR``: check a dataset against its manifest.
 
 Checks: the manifest's schema version is known; every listed shard exists with
 the listed size and sha256; Parquet files open, have the schema's columns and
@@ -8,16 +8,17 @@ with CRC validation and hold the listed rows; each shard's completion record
 manifest (fingerprint, rows, files, episodes); the dataset card (README.md)
 is present and stats.json reads; no unlisted or partial files.
 Exits 0 when everything holds, 1 with one line per problem otherwise (also
-when DATASET is not a dataset directory).
+when DIR is not a dataset directory).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from cli import UsageError, run_main
+from cli.args import settings
 from data.atomic import TMP_SUFFIX, sha256_of
 from data.errors import ShardError
 from data.mcap_io import validate_mcap
@@ -140,10 +141,15 @@ def _read_all(path: Path, fmt: str) -> int:
     return validate_mcap(path)["rows"]
 
 
+@dataclass
+class ValidateConfig:
+    """Every setting of ``python -m data.validate``."""
+
+    dataset: str = "???"  # dataset directory (holds manifest.json)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m data.validate", description=__doc__.split("\n\n")[0])
-    parser.add_argument("dataset", help="dataset directory (holds manifest.json)")
-    args = parser.parse_args(argv)
+    args = settings(ValidateConfig, argv, "data.validate", positional="dataset")
     problems, summary = validate_dataset(args.dataset)
     for p in problems:
         print(f"problem: {p}")

@@ -20,13 +20,23 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 OUT = ROOT / "docs" / "settings.md"
+# composed by Hydra with config groups (a "???" is a group file's); the others read key=value with cli.args
+HYDRA_COMMANDS = {
+    f"python -m {c}" for c in ("collect", "train_nie", "train_seg", "rl.episodes", "rl.train", "rl.eval", "rl.suite")
+}
 
 
 def commands() -> list[tuple[str, type]]:
     from collect.config import CollectConfig
+    from data.convert import ConvertConfig
+    from data.inspect import InspectConfig
+    from data.validate import ValidateConfig
     from rl.config import EpisodesConfig, EvalConfig, SuiteConfig, TrainConfig
+    from rl.report import ReportConfig
     from train_nie.config import TrainNIEConfig
+    from train_seg.bench import SegBenchConfig
     from train_seg.config import TrainSegConfig
+    from train_seg.evaluate import EvaluateConfig
 
     return [
         ("python -m collect", CollectConfig),
@@ -36,6 +46,12 @@ def commands() -> list[tuple[str, type]]:
         ("python -m rl.train", TrainConfig),
         ("python -m rl.eval", EvalConfig),
         ("python -m rl.suite", SuiteConfig),
+        ("python -m rl.report", ReportConfig),
+        ("python -m data.inspect", InspectConfig),
+        ("python -m data.validate", ValidateConfig),
+        ("python -m data.convert", ConvertConfig),
+        ("python -m train_seg.evaluate", EvaluateConfig),
+        ("python -m train_seg.bench", SegBenchConfig),
     ]
 
 
@@ -70,6 +86,9 @@ def own_comments(cls: type) -> dict[str, str]:
     return out
 
 
+_SMALL = False  # rendering a command that reads key=value without Hydra (cli.args.settings): no groups
+
+
 def default_of(f) -> str:
     if f.default is not MISSING:
         value = f.default
@@ -79,8 +98,8 @@ def default_of(f) -> str:
             return ""
     else:
         return "(required)"
-    if value == "???":  # omegaconf's MISSING: the config group's file gives it
-        return "(from its group's file)"
+    if value == "???":  # omegaconf's MISSING: a Hydra command's group file gives it, else the user must
+        return "(required)" if _SMALL else "(from its group's file)"
     text = repr(value) if not isinstance(value, str) else value
     return f"`{text}`" if text != "" else '`""`'
 
@@ -108,10 +127,15 @@ def render() -> str:
         "dataclasses by `python docs/make_settings.py` (a test fails when this page is stale). Give any",
         "of them as a Hydra override, `key=value` (nested: `ppo.lr=1e-4`, `world.camera.fov_deg=60`).",
         "Config groups pick a whole set: `task=obsnav|objplace`, `model=<zoo name>`, `ppo=default|paper`,",
-        "`+nie=pretrained|finetuned|scratch|thawed`, `suite=<conf/suite name>`.",
+        "`+nie=pretrained|finetuned|scratch|thawed`, `suite=<conf/suite name>`. Every command takes",
+        "`key=value` only: an old form (`data.inspect DIR`, `--out X`) is refused in one line giving the",
+        "new one. `python -m sim.show` takes `scene=`, `out=`, `objects=`, `seed=` and `world.*`",
+        "(conf/show.yaml).",
         "",
     ]
+    global _SMALL
     for command, cls in commands():
+        _SMALL = command not in HYDRA_COMMANDS
         parts += [f"## `{command}`", "", f"`{cls.__module__}.{cls.__name__}`", ""]
         parts += ["| setting | default | meaning |", "|---|---|---|", *rows(cls), ""]
     return "\n".join(parts)

@@ -6,8 +6,9 @@ Importing ``rl`` (or anything under it) registers the envs with gymnasium, so
 first). The env module itself is imported only when an env is made; see
 :mod:`rl.env` for the keyword arguments.
 
-Modules: ``tasks`` (episodes: specs, generation), ``episodes`` (the
-``rl.episodes`` command, episode files), ``env`` (the gymnasium env),
+Modules: ``tasks`` (a task's settings and rewards; episodes: specs, generation),
+``episode_file`` (the episode file format, read without torch), ``episodes`` (the
+``rl.episodes`` command), ``env`` (the gymnasium env; it imports no torch),
 ``metrics`` (rewards, SR, FDT, SPL), ``nie_inputs`` (the NIE's keypoints and
 ground truth from env observations, on the learner's device), ``rollout``
 (the rollout buffer and ``collect_rollout``), ``ppo`` (GAE, losses, the

@@ -22,9 +22,13 @@ FORMAT = "pushnav-policy-1"
 FILES = ("policy.pt", "checkpoint.pt")  # what rl.eval looks for in a run, in this order
 
 
-def save(path: Path, policy: ActorCritic, config: dict, training: dict | None = None) -> None:
+def save(path: Path, policy: ActorCritic, config, training: dict | None = None) -> None:
+    """``config``: the run's TrainConfig (kept as its plain dict, so that any later code reads it) or dict."""
+    from dataclasses import asdict, is_dataclass
+
     from data.atomic import atomic_path
 
+    config = asdict(config) if is_dataclass(config) else config
     blob = {"format": FORMAT, "config": config, "policy_config": policy.config.to_dict()}
     blob["policy"] = {k: v.cpu() for k, v in policy.state_dict().items()}  # loads on any device
     if training is not None:

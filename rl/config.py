@@ -19,41 +19,18 @@ from typing import Any
 
 import torch
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from cli import CONF_DIR, UsageError
+from cli import UsageError
 from cli.platform_info import native_bf16
 from nie_models.zoo import ZooModel
 from rl.ppo import PPOConfig
-from rl.tasks import GenerationConfig
+from rl.tasks import GenerationConfig, TaskConfig
 from sim.config import MAX_RESOLUTION, WorldConfig
 
 VECTORS = ("sync", "async")
 AMP = ("none", "bf16")
-
-
-@dataclass
-class Rewards:
-    """The reward terms of a task (docs/rl.md); each task's file in conf/task sets all of them."""
-
-    step: float = MISSING  # every step
-    success: float = MISSING  # End within 0.2 m of the target
-    opened: float = MISSING  # ObsNav: a push that opens a path to the target
-    closed: float = MISSING  # ObsNav: a push that closes it
-
-
-@dataclass
-class TaskConfig:
-    """``conf/task/<name>.yaml``: a task of rl.tasks."""
-
-    name: str = MISSING
-    label: str = MISSING  # as the paper's tables name it
-    rewards: Rewards = field(default_factory=Rewards)
-
-
-def task_rewards(task: str) -> dict[str, float]:
-    """The reward terms conf/task/<task>.yaml gives (for envs made outside a Hydra command)."""
-    return config_group("task")[task]["rewards"]
 
 
 @dataclass
@@ -198,16 +175,6 @@ _store.store(name="episodes_schema", node=EpisodesConfig)
 _store.store(name="rl_suite_schema", node=SuiteConfig)
 
 
-def config_group(group: str) -> dict[str, dict]:
-    """The options of a config group in conf/ (``task``, ``model``, ``nie``) by name, as written."""
-    options = {}
-    for path in sorted((CONF_DIR / group).glob("*.yaml")):
-        node = OmegaConf.to_container(OmegaConf.load(path))
-        node.pop("defaults", None)
-        options[path.stem] = node.get(group, node) if group == "nie" else node  # nie files are @package _global_
-    return options
-
-
 def device_from(name: str) -> torch.device:
     """``cpu``, ``cuda`` or ``cuda:N`` as a torch device; one line saying why not where it cannot work."""
     match = re.fullmatch(r"cpu|cuda(?::(\d+))?", str(name))
@@ -252,24 +219,37 @@ def check_seed(seed: int) -> None:
         raise UsageError(f"seed={seed!r}; must be an integer from 0 to {2**31 - 1}")
 
 
-def check_train_config(cfg: dict) -> torch.device:
+def as_train_config(cfg) -> TrainConfig:
+    """A TrainConfig from itself, from Hydra's DictConfig, or from its plain dict (a test's, a checkpoint's),
+    checked against the schema on the way (a wrong type or unknown key is one line)."""
+    if isinstance(cfg, TrainConfig):
+        return cfg
+    node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), node))
+    except OmegaConfBaseException as err:
+        key = f"{err.full_key}: " if getattr(err, "full_key", None) else ""
+        raise UsageError(f"rl.train settings: {key}{str(err).strip().splitlines()[0]}") from None
+
+
+def check_train_config(cfg: TrainConfig) -> torch.device:
     """Refuse, in one line naming what is valid, settings that would fail later; returns the device."""
-    if cfg["vector"] not in VECTORS:
-        raise UsageError(f"vector={cfg['vector']!r}; valid: {', '.join(VECTORS)}")
+    if cfg.vector not in VECTORS:
+        raise UsageError(f"vector={cfg.vector!r}; valid: {', '.join(VECTORS)}")
     for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every"):
-        if cfg[key] < 1:
-            raise UsageError(f"{key}={cfg[key]!r}; must be an integer >= 1")
-    check_resolution(cfg["resolution"])
-    check_seed(cfg["seed"])
-    if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
-        raise UsageError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
-    if cfg["diagnostics_every"] < 0:
-        raise UsageError(f"diagnostics_every={cfg['diagnostics_every']!r}; must be updates >= 1, or 0 for never")
-    rungs = cfg.get("eval_at") or []
-    if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg["total_steps"] for r in rungs):
-        raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg['total_steps']}")
-    if not cfg["checkpoint_every_s"] > 0:
-        raise UsageError(f"checkpoint_every_s={cfg['checkpoint_every_s']!r}; must be a number of seconds > 0")
-    device = device_from(cfg["device"])
-    check_amp(cfg["amp"], device)
+        if getattr(cfg, key) < 1:
+            raise UsageError(f"{key}={getattr(cfg, key)!r}; must be an integer >= 1")
+    check_resolution(cfg.resolution)
+    check_seed(cfg.seed)
+    if cfg.torch_threads is not None and cfg.torch_threads < 1:
+        raise UsageError(f"torch_threads={cfg.torch_threads!r}; must be an integer >= 1, or null")
+    if cfg.diagnostics_every < 0:
+        raise UsageError(f"diagnostics_every={cfg.diagnostics_every!r}; must be updates >= 1, or 0 for never")
+    rungs = cfg.eval_at
+    if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg.total_steps for r in rungs):
+        raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg.total_steps}")
+    if not cfg.checkpoint_every_s > 0:
+        raise UsageError(f"checkpoint_every_s={cfg.checkpoint_every_s!r}; must be a number of seconds > 0")
+    device = device_from(cfg.device)
+    check_amp(cfg.amp, device)
     return device

@@ -65,9 +65,8 @@ import numpy as np
 from gymnasium import spaces
 
 from cli import UsageError
-from rl.config import task_rewards
 from rl.metrics import EpisodeTracker
-from rl.tasks import TASKS, EpisodeSpec, load_episode
+from rl.tasks import TASKS, EpisodeSpec, load_episode, task_rewards
 from sim.actions import Action
 from sim.catalog import CATEGORIES, NUM_CATEGORIES
 from sim.config import WorldConfig, world_config_from
@@ -97,7 +96,7 @@ class InteractiveNavEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise UsageError(f"render_mode={render_mode!r}; valid: None, {', '.join(self.metadata['render_modes'])}")
         if isinstance(episodes, (str, Path)):
-            from rl.episodes import load_episodes  # only here: it pulls in the generators
+            from rl.episode_file import load_episodes
 
             episodes = load_episodes(episodes, task)
         if not episodes:

@@ -22,26 +22,18 @@ import signal
 from collections import deque
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import MISSING, asdict, fields, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from tqdm import tqdm
 
 from cli import UsageError, hydra_command
-from data.atomic import own_folder, write_json_atomic, write_text_atomic
+from data.atomic import own_folder, write_text_atomic
 from rl.config import check_seed  # (importing it registers the schema conf/episodes.yaml composes)
-from rl.tasks import (
-    EPISODES_VERSION,
-    IN_WAY_CLEARANCE_M,
-    TASKS,
-    EpisodeSpec,
-    GenerationConfig,
-    episode_id,
-    generate_episode,
-)
-from sim.catalog import CATEGORIES, VARIANTS
+from rl.episode_file import write
+from rl.tasks import IN_WAY_CLEARANCE_M, TASKS, EpisodeSpec, GenerationConfig, episode_id, generate_episode
 from sim.config import WorldConfig
-from sim.scenes import all_scene_names, resolve_scenes
+from sim.scenes import resolve_scenes
 from sim.seeding import stable_rng
 from sim.world import World
 
@@ -241,13 +233,6 @@ def _parallel(candidate, resolution: int, workers: int, k: int = 0):
             process.join()
 
 
-def write(out: Path, split: str, episodes: list[EpisodeSpec], meta: dict) -> Path:
-    path = out / f"{split}.jsonl"
-    write_text_atomic(path, "".join(json.dumps(e.to_json()) + "\n" for e in episodes))
-    write_json_atomic(out / f"{split}.json", {"version": EPISODES_VERSION, "count": len(episodes), **meta})
-    return path
-
-
 def _why_none(task: str, gen: GenerationConfig) -> str:
     """The likely reason no seed gives an episode, where the settings make one plain."""
     if task == "objplace" and gen.distractors_in_way > 0 and gen.max_distance_m < 2 * IN_WAY_CLEARANCE_M:
@@ -257,85 +242,6 @@ def _why_none(task: str, gen: GenerationConfig) -> str:
             f"generation.distractors_in_way=0 or generation.max_distance_m >= {2 * IN_WAY_CLEARANCE_M})"
         )
     return ""
-
-
-def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec]:
-    """Episodes from a ``<split>.jsonl``, checking the version in its ``.json``."""
-    path = Path(path)
-    meta_path = path.with_suffix(".json")
-    if not path.exists() or not meta_path.exists():
-        raise FileNotFoundError(
-            f"{path}: no episode dataset; make one with `python -m rl.episodes task={task or 'obsnav'} "
-            f"split={path.stem} count=N`"
-        )
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as err:
-        raise UsageError(f"{meta_path}: not JSON ({err})") from None
-    if meta.get("version") != EPISODES_VERSION:
-        raise UsageError(
-            f"{path}: episode version {meta.get('version')}, this code reads {EPISODES_VERSION}; regenerate"
-        )
-    episodes = []
-    for number, line in enumerate(path.read_text().splitlines(), 1):
-        if line.strip():
-            episodes.append(parse_episode(line, f"{path}:{number}"))
-            if task and episodes[-1].task != task:
-                raise UsageError(f"{path}:{number}: an episode of task {episodes[-1].task}, not {task}")
-    if not episodes:
-        raise UsageError(f"{path}: holds no episodes; make them with `python -m rl.episodes`")
-    return episodes
-
-
-FIELDS = [f.name for f in fields(EpisodeSpec)]
-REQUIRED = [f.name for f in fields(EpisodeSpec) if f.default is MISSING]
-LENGTHS = {"agent": 3, "target": 2}  # x, y, yaw / x, y
-
-
-def parse_episode(line: str, where: str) -> EpisodeSpec:
-    """One line of an episodes file; what is wrong with a broken one is said with ``where`` (file:line)."""
-    try:
-        d = json.loads(line)
-    except json.JSONDecodeError as err:
-        raise UsageError(f"{where}: not JSON ({err.msg} at column {err.colno})") from None
-    if not isinstance(d, dict):
-        raise UsageError(f"{where}: an episode is a JSON object, not {type(d).__name__}")
-    if missing := [k for k in REQUIRED if k not in d]:
-        raise UsageError(f"{where}: missing {', '.join(missing)} (an episode has {', '.join(FIELDS)})")
-    if unknown := [k for k in d if k not in FIELDS]:
-        raise UsageError(f"{where}: unknown {', '.join(unknown)} (an episode has {', '.join(FIELDS)})")
-    if d["task"] not in TASKS:
-        raise UsageError(f"{where}: task {d['task']!r}; valid: {', '.join(TASKS)}")
-    for key, n in LENGTHS.items():
-        if not (isinstance(d[key], list) and len(d[key]) == n and all(_number(v) for v in d[key])):
-            raise UsageError(f"{where}: {key} must be {n} numbers, not {d[key]!r}")
-    objects = d["objects"]
-    if not isinstance(objects, list):
-        raise UsageError(f"{where}: objects must be a list of [category, variant, x, y, yaw], not {objects!r}")
-    for k, o in enumerate(objects):
-        if not (isinstance(o, list) and len(o) == 5 and isinstance(o[0], str) and all(map(_number, o[1:]))):
-            raise UsageError(f"{where}: objects[{k}] must be [category, variant, x, y, yaw], not {o!r}")
-    check_catalog(d, where)
-    return EpisodeSpec.from_json(d)
-
-
-def check_catalog(d: dict, where: str) -> None:
-    """The scene, the object categories and variants, and the target object exist: a file naming others
-    (hand-edited, or from another catalog) is refused when loaded, not at the first reset of a worker."""
-    if d["scene"] not in (scenes := all_scene_names()):
-        raise UsageError(f"{where}: unknown scene {d['scene']!r}; the world has {scenes[0]} ... {scenes[-1]}")
-    for k, (category, variant, *_) in enumerate(d["objects"]):
-        if category not in CATEGORIES:
-            raise UsageError(f"{where}: objects[{k}]: unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
-        if variant not in VARIANTS:
-            raise UsageError(f"{where}: objects[{k}]: variant {variant!r}; valid: {', '.join(map(str, VARIANTS))}")
-    target = d.get("target_object", -1)
-    if d["task"] == "objplace" and not (isinstance(target, int) and 0 <= target < len(d["objects"])):
-        raise UsageError(f"{where}: target_object {target!r} is not an index into its {len(d['objects'])} objects")
-
-
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _episodes_job(c: dict) -> None:

@@ -28,7 +28,7 @@ from nie_models.policy import ActorCritic, PolicyConfig
 from rl import checkpoint
 from rl.config import check_seed, device_from
 from rl.env import InteractiveNavEnv
-from rl.episodes import load_episodes
+from rl.episode_file import load_episodes
 from rl.perception import MODES, LearnedMasks
 from rl.rollout import observe
 from sim.actions import Action

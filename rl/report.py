@@ -1,28 +1,30 @@
-"""``python -m rl.report``: the paper's Tables 1 and 2 from evaluated runs, and curves.
+"""``python -m rl.report dir=results/<suite>`` or ``runs=[...]``: the paper's tables, and curves.
 
-Gathers ``runs/rl/*/eval_<split>.json`` (written by ``python -m rl.eval``)
-into the layout of the paper's tables: one row per method, SR (%), FDT (m)
-and SPL (%) per task, as markdown and CSV, and plots every run's training
-curves (success rate and SPL against steps) into one PNG. Several folders
-(``--runs runs/seed0 runs/seed1``, one per seed) give means over the runs,
+``dir=results/<suite>``: a suite's committed records as tables with intervals,
+verdicts and plots (rl.results, rl.ladder), written beside the records and
+into docs/results.md. Without ``dir``, gathers ``runs/rl/*/eval_<split>.json``
+(written by ``python -m rl.eval``) into the layout of the paper's tables: one
+row per method, SR (%), FDT (m) and SPL (%) per task, as markdown and CSV, and
+plots every run's training curves into one PNG. Several folders
+(``runs=[runs/seed0,runs/seed1]``, one per seed) give means over the runs,
 with each run's SR beside the mean.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 
-from cli import generated_block, renew_generated_block, run_main
+from cli import config_group, generated_block, renew_generated_block, run_main
+from cli.args import settings
 from data.atomic import finite_or_none, save_figure_atomic, write_json_atomic, write_text_atomic
 from nie_models import zoo
-from rl.config import config_group
 from rl.ladder import PAPER_10M, markdown_rungs, plot_sample_efficiency, rungs_of, scripted_reference, summarise_rungs
 from rl.plot_style import method_style
 from rl.results import RANDOM
@@ -307,21 +309,24 @@ def update_readme(readme_path: Path, folder: Path, text: str) -> bool:
     return renew_generated_block(readme_path, f"rl.report results/{folder.name}", text)
 
 
+@dataclass
+class ReportConfig:
+    """Every setting of ``python -m rl.report``."""
+
+    dir: str | None = None  # a suite's results folder (rl.suite's records, e.g. results/obsnav_ladder)
+    runs: list[str] = field(default_factory=lambda: ["runs/rl"])  # without dir: evaluated runs, one folder per seed
+    split: str = "test"  # without dir: whose eval_<split>.json to gather
+    out: str = "runs/report"  # without dir: where the tables go; with it, the cache of probabilities of improvement
+    readme: str = "docs/results.md"  # with dir: whose <!-- rl.report results/SUITE --> part to renew
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rl.report", description=__doc__.split("\n\n")[0])
-    parser.add_argument("results", nargs="?", help="a suite's results folder (rl.suite's records): tables, intervals")
-    parser.add_argument("--runs", nargs="+", default=["runs/rl"], help="one folder of runs, or one per seed")
-    parser.add_argument("--split", default="test")
-    parser.add_argument("--out", default="runs/report")
-    parser.add_argument(
-        "--readme", default="docs/results.md", help="whose <!-- rl.report results/SUITE --> part to renew"
-    )
-    args = parser.parse_args(argv)
-    if args.results:
+    args = settings(ReportConfig, argv, "rl.report", positional="dir")
+    if args.dir:
         import rl.results
 
         rl.results.P_IMPROVEMENT_CACHE = Path(args.out) / "p_improvement_cache.json"
-        folder = Path(args.results)
+        folder = Path(args.dir)
         text = suite_report(folder)
         print(text)
         print(f"wrote {folder}/README.md, summary.json and curves.png")

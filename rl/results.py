@@ -1,4 +1,4 @@
-"""Suite records as tables with intervals: what ``python -m rl.report results/<suite>`` writes.
+"""Suite records as tables with intervals: what ``python -m rl.report dir=results/<suite>`` writes.
 
 A record (``results/<suite>/<method>/seed<k>.json``, made by ``rl.suite``)
 holds every test episode of one run. A run's score on a metric is its mean
@@ -350,5 +350,8 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
             f"| {_num(s['effort_efficiency'], 2)} | {_num(s['ins'], 2)} |"
         )
     versions = sorted({v for s in summary.values() for v in s["code_versions"]})
-    lines += ["", f"Code: {', '.join(f'`{v}`' for v in versions)}. Regenerate: `python -m rl.report results/{suite}`."]
+    lines += [
+        "",
+        f"Code: {', '.join(f'`{v}`' for v in versions)}. Regenerate: `python -m rl.report dir=results/{suite}`.",
+    ]
     return "\n".join(lines) + "\n"

@@ -6,7 +6,7 @@ suite trains (``python -m rl.train``), evaluates on the test episodes
 (``python -m rl.eval``) and writes one small record,
 ``results/<suite>/<method>/seed<k>.json``: the resolved config, the code
 version, the training curve and every test episode's outcome. Records are
-what the tables come from (``python -m rl.report results/<suite>``). A suite
+what the tables come from (``python -m rl.report dir=results/<suite>``). A suite
 that shares another's episodes and budget can record into that one's folder
 (``records_in:``), so that one table holds both (ablations_small joins
 obsnav_small); the record still names the suite that ran it.
@@ -124,7 +124,7 @@ def check_input(path: str) -> None:
 
         load_torch_file(path, "delete it, and rl.suite makes it again with the commands its prepare: lists")
     elif path.endswith(".jsonl"):
-        from rl.episodes import load_episodes
+        from rl.episode_file import load_episodes
 
         load_episodes(path)
 
@@ -320,7 +320,7 @@ def run_suite(cfg: dict) -> list[Path]:
 def _suite_job(cfg: dict) -> None:
     records = run_suite(cfg)
     if not cfg["dry_run"]:
-        print(f"tables: python -m rl.report {results_folder(cfg)} ({len(records)} records of this suite there)")
+        print(f"tables: python -m rl.report dir={results_folder(cfg)} ({len(records)} records of this suite there)")
 
 
 main = hydra_command("rl_suite", _suite_job)

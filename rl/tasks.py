@@ -23,11 +23,12 @@ Every random choice follows from the episode seed.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
+from omegaconf import MISSING
 
-from cli import UsageError
+from cli import UsageError, config_group
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.catalog import CATEGORIES, split_variants
 from sim.scenes import scene_spec
@@ -35,6 +36,30 @@ from sim.world import World
 
 TASKS = ("obsnav", "objplace")
 EPISODES_VERSION = 1
+
+
+@dataclass
+class Rewards:
+    """The reward terms of a task (docs/rl.md); each task's file in conf/task sets all of them."""
+
+    step: float = MISSING  # every step
+    success: float = MISSING  # End within 0.2 m of the target
+    opened: float = MISSING  # ObsNav: a push that opens a path to the target
+    closed: float = MISSING  # ObsNav: a push that closes it
+
+
+@dataclass
+class TaskConfig:
+    """``conf/task/<name>.yaml``: a task of rl.tasks."""
+
+    name: str = MISSING
+    label: str = MISSING  # as the paper's tables name it
+    rewards: Rewards = field(default_factory=Rewards)
+
+
+def task_rewards(task: str) -> dict[str, float]:
+    """The reward terms conf/task/<task>.yaml gives (for envs made outside a Hydra command)."""
+    return config_group("task")[task]["rewards"]
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -46,9 +46,9 @@ from data.atomic import own_folder
 from nie_models import zoo
 from nie_models.policy import ActorCritic
 from rl import checkpoint, resume_point
-from rl.config import check_train_config
+from rl.config import TrainConfig, as_train_config, check_train_config
 from rl.env import InteractiveNavEnv
-from rl.episodes import load_episodes
+from rl.episode_file import load_episodes
 from rl.ppo import PPOConfig, advantages, update
 from rl.rollout import collect_rollout, reset
 from rl.run_log import RunLog
@@ -61,7 +61,7 @@ PPO_STEPS_PER_S = 200  # measured: obsnav_ladder's PPO, 8 envs in one process, o
 class Run:
     """A training run's state between updates."""
 
-    cfg: dict
+    cfg: TrainConfig
     out: Path
     device: torch.device
     rank: int
@@ -79,7 +79,9 @@ class Run:
     resume_point: dict | None = None  # rl.resume_point.capture's, from the checkpoint resumed
 
 
-def train(cfg: dict) -> Path:
+def train(cfg: TrainConfig | dict) -> Path:
+    """Train the run ``cfg`` describes (a TrainConfig, or its dict: a test's, a checkpoint's) into its ``out``."""
+    cfg = as_train_config(cfg)
     run = setup(cfg, announce=False)  # everything in it only reads: a refused setting leaves out as it was
     if run.rank != 0:  # rank 0 owns the folder and says what it resumed
         return _train(run)
@@ -95,7 +97,7 @@ def _train(run: Run) -> Path:
         for tensor in run.policy.state_dict().values():
             dist.broadcast(tensor, 0)
     envs = make_envs(cfg, run.episodes, run.policy, run.device)
-    carry = reset(envs, cfg["seed"] * 1000 + run.rank * 100, run.policy, run.device)
+    carry = reset(envs, cfg.seed * 1000 + run.rank * 100, run.policy, run.device)
     log = open_log(run)
     if run.resume_point is not None:  # the envs, the carry and every generator as the checkpoint left them
         carry = resume_point.restore(run.resume_point, envs, log, run.device)
@@ -108,8 +110,8 @@ def _train(run: Run) -> Path:
             with env_threads(envs):
                 rollout, carry, ended, env_s = collect_rollout(run.policy, envs, carry, run.ppo.rollout)
             advantages(rollout, run.ppo)
-            diagnose = bool(cfg["diagnostics_every"]) and upd % cfg["diagnostics_every"] == 0
-            stats = update(run.policy, run.optimizer, rollout, run.ppo, run.rng, cfg["amp"], diagnose)
+            diagnose = bool(cfg.diagnostics_every) and upd % cfg.diagnostics_every == 0
+            stats = update(run.policy, run.optimizer, rollout, run.ppo, run.rng, cfg.amp, diagnose)
             stats |= rollout_diagnostics(rollout)
             run.global_step += run.steps_per_update
             save_rungs(run, run.global_step - run.steps_per_update)
@@ -130,42 +132,43 @@ def _train(run: Run) -> Path:
     return run.out
 
 
-def setup(cfg: dict, announce: bool = True) -> Run:
+def setup(cfg: TrainConfig | dict, announce: bool = True) -> Run:
     """Check the settings, seed, build the policy and optimizer, and restore a checkpoint; writes nothing.
     ``announce``: say what it found (a resume, a long budget, the weights it starts from)."""
+    cfg = as_train_config(cfg)
     device = check_train_config(cfg)
     rank, world_size, device = init_distributed(device)
-    if cfg["torch_threads"]:
-        torch.set_num_threads(cfg["torch_threads"])
-    torch.manual_seed(cfg["seed"] + rank)
-    rng = np.random.default_rng([cfg["seed"], rank])
-    ppo = PPOConfig(**cfg["ppo"])
-    steps_per_update = ppo.rollout * cfg["num_envs"] * world_size
-    num_updates = max(1, cfg["total_steps"] // steps_per_update)
-    out = Path(cfg["out"] or f"runs/rl/{run_name(cfg)}")
-    if cfg["total_steps"] > LONG_RUN_STEPS and rank == 0 and announce:  # say what it means before it starts
-        days = cfg["total_steps"] / PPO_STEPS_PER_S / 86400
+    if cfg.torch_threads:
+        torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(cfg.seed + rank)
+    rng = np.random.default_rng([cfg.seed, rank])
+    ppo = cfg.ppo
+    steps_per_update = ppo.rollout * cfg.num_envs * world_size
+    num_updates = max(1, cfg.total_steps // steps_per_update)
+    out = Path(cfg.out or f"runs/rl/{run_name(cfg)}")
+    if cfg.total_steps > LONG_RUN_STEPS and rank == 0 and announce:  # say what it means before it starts
+        days = cfg.total_steps / PPO_STEPS_PER_S / 86400
         print(
-            f"total_steps={cfg['total_steps']}: about {days:.0f} days at {PPO_STEPS_PER_S} steps/s (PPO on one core "
+            f"total_steps={cfg.total_steps}: about {days:.0f} days at {PPO_STEPS_PER_S} steps/s (PPO on one core "
             "here; NIE models half that); stop it with Ctrl-C, a rerun resumes it"
         )
     ckpt = read_checkpoint(out, cfg, num_updates)
-    episodes = load_episodes(cfg["episodes"], cfg["task"]["name"])
+    episodes = load_episodes(cfg.episodes, cfg.task.name)
     policy = make_policy(cfg).to(device)
     # a frozen engine that thaws later (nie.unfreeze_at) is in the optimizer from the start: Adam skips
     # parameters without a gradient, and a resumed run's optimizer state then fits whatever the step
-    thaws = bool(cfg.get("nie") and cfg["nie"].get("unfreeze_at"))
+    thaws = bool(cfg.nie and cfg.nie.unfreeze_at)
     params = [p for p in policy.parameters() if p.requires_grad or thaws]
     optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps, fused=True)  # fused: 5x faster steps on CPU
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
     if ckpt is not None:
         restore(run, ckpt, announce)
-    elif cfg.get("init_from"):
-        start_from(policy, Path(cfg["init_from"]), cfg, announce)
+    elif cfg.init_from:
+        start_from(policy, Path(cfg.init_from), cfg, announce)
     return run
 
 
-def start_from(policy: ActorCritic, path: Path, cfg: dict, announce: bool = True) -> None:
+def start_from(policy: ActorCritic, path: Path, cfg: TrainConfig, announce: bool = True) -> None:
     """A curriculum's next stage: the weights of another run's policy (the same model, any task's
     episodes); the optimizer starts afresh."""
     blob = checkpoint.load(path)
@@ -193,31 +196,25 @@ def init_distributed(device: torch.device) -> tuple[int, int, torch.device]:
     return dist.get_rank(), world_size, device
 
 
-def model_name(cfg: dict) -> str:
-    return cfg["model"]["name"]
+def run_name(cfg: TrainConfig) -> str:
+    return f"{cfg.task.name}-{cfg.model.name}" + (f"-{cfg.nie.name}" if cfg.nie else "")
 
 
-def run_name(cfg: dict) -> str:
-    nie = cfg.get("nie")
-    return f"{cfg['task']['name']}-{model_name(cfg)}" + (f"-{nie['name']}" if nie else "")
+def make_policy(cfg: TrainConfig) -> ActorCritic:
+    nie = asdict(cfg.nie) if cfg.nie else None
+    return zoo.make_policy(asdict(cfg.model), cfg.task.name, cfg.resolution, nie)
 
 
-def make_policy(cfg: dict) -> ActorCritic:
-    return zoo.make_policy(cfg["model"], cfg["task"]["name"], cfg["resolution"], cfg.get("nie"))
-
-
-def make_envs(cfg: dict, episodes, policy: ActorCritic, device: torch.device) -> gym.vector.VectorEnv:
+def make_envs(cfg: TrainConfig, episodes, policy: ActorCritic, device: torch.device) -> gym.vector.VectorEnv:
     needs = zoo.needs(policy.config)
+    rewards = asdict(cfg.task.rewards)
 
     def make():
-        task = cfg["task"]
-        return InteractiveNavEnv(
-            task["name"], episodes, cfg["world"], cfg["max_episode_steps"], rewards=task["rewards"], **needs
-        )
+        return InteractiveNavEnv(cfg.task.name, episodes, cfg.world, cfg.max_episode_steps, rewards=rewards, **needs)
 
-    fns = [make] * cfg["num_envs"]
+    fns = [make] * cfg.num_envs
     mode = gym.vector.AutoresetMode.SAME_STEP
-    if cfg["vector"] == "async" and cfg["num_envs"] > 1:
+    if cfg.vector == "async" and cfg.num_envs > 1:
         # env processes never touch CUDA; with it initialised here they start from a clean forkserver
         context = "fork" if device.type == "cpu" else "forkserver"
         return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context=context)
@@ -229,7 +226,7 @@ def open_log(run: Run) -> RunLog | None:
         return None
     total = run.num_updates * run.steps_per_update
     resumed_at = run.start_update if run.resumed else None
-    return RunLog(run.out, resumed_at, run.global_step, total, run_name(run.cfg), run.cfg["progress"])
+    return RunLog(run.out, resumed_at, run.global_step, total, run_name(run.cfg), run.cfg.progress)
 
 
 def anneal_lr(optimizer: torch.optim.Optimizer, ppo: PPOConfig, steps_done: int, run_steps: int) -> float:
@@ -257,14 +254,15 @@ def env_threads(envs: gym.vector.VectorEnv):
 def checkpoint_due(run: Run, upd: int, since_save_s: float) -> bool:
     """Every checkpoint_every updates and at the end; also after this process's first update and every
     checkpoint_every_s, so that short and slow runs resume too."""
-    every = (upd + 1) % run.cfg["checkpoint_every"] == 0 or upd + 1 == run.num_updates
-    return every or since_save_s >= run.cfg["checkpoint_every_s"] or upd == run.start_update
+    every = (upd + 1) % run.cfg.checkpoint_every == 0 or upd + 1 == run.num_updates
+    return every or since_save_s >= run.cfg.checkpoint_every_s or upd == run.start_update
 
 
 def describe(cfg: dict) -> str:
-    """What a run is, in the words of its config: what a checkpoint must match to be resumed."""
+    """What a run is, in the words of its config (as a checkpoint holds it): what a checkpoint must match
+    to be resumed."""
     nie = f" +nie={cfg['nie']['name']}" if cfg.get("nie") else ""
-    return f"model={model_name(cfg)}{nie} task={cfg['task']['name']} resolution={cfg['resolution']}"
+    return f"model={cfg['model']['name']}{nie} task={cfg['task']['name']} resolution={cfg['resolution']}"
 
 
 # settings a resumed run may change: they change how it runs, not what it computes (total_steps may
@@ -287,18 +285,18 @@ def changed_settings(held: dict, wanted: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
+def read_checkpoint(out: Path, cfg: TrainConfig, num_updates: int) -> dict | None:
     """The checkpoint to resume from, or None for a fresh start; refuses one of another run."""
     path = out / "checkpoint.pt"
-    if not cfg["resume"] or not path.exists():
+    if not cfg.resume or not path.exists():
         return None
-    ckpt = checkpoint.load(path)
-    if describe(ckpt["config"]) != describe(cfg):
+    ckpt, wanted = checkpoint.load(path), asdict(cfg)
+    if describe(ckpt["config"]) != describe(wanted):
         raise UsageError(
-            f"out={out} holds a run of {describe(ckpt['config'])}, not {describe(cfg)}: "
+            f"out={out} holds a run of {describe(ckpt['config'])}, not {describe(wanted)}: "
             "use another out= or delete that folder"
         )
-    if differ := changed_settings(ckpt["config"], cfg):
+    if differ := changed_settings(ckpt["config"], wanted):
         raise UsageError(
             f"out={out} holds a run made with other settings ({'; '.join(differ[:4])}"
             + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
@@ -310,7 +308,7 @@ def read_checkpoint(out: Path, cfg: dict, num_updates: int) -> dict | None:
         # learning rate decaying over its own total_steps, so it is not the run this command describes.
         raise UsageError(
             f"out={out} already holds {reached['update']} updates ({reached['global_step']} steps), beyond "
-            f"total_steps={cfg['total_steps']}: ask for total_steps>={reached['global_step']} to go on, "
+            f"total_steps={cfg.total_steps}: ask for total_steps>={reached['global_step']} to go on, "
             "or use another out="
         )
     return ckpt
@@ -329,18 +327,20 @@ def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
         print(f"resumed {run.out} at update {run.start_update}/{run.num_updates}{done}")
 
 
-def load_state(path: Path, module, state: dict, cfg: dict) -> None:
+def load_state(path: Path, module, state: dict, cfg: TrainConfig) -> None:
     """load_state_dict, with torch's many-line mismatch report cut to one line."""
     try:
         module.load_state_dict(state)
     except (RuntimeError, ValueError) as err:
         first = str(err).strip().splitlines()[0]
-        raise UsageError(f"{path} does not fit {describe(cfg)} ({first}): use another out= or delete it") from err
+        raise UsageError(
+            f"{path} does not fit {describe(asdict(cfg))} ({first}): use another out= or delete it"
+        ) from err
 
 
 def thaw_engine(run: Run) -> None:
     """From ``nie.unfreeze_at`` env steps on, a frozen engine (and its own encoder) trains jointly."""
-    at = (run.cfg.get("nie") or {}).get("unfreeze_at")
+    at = run.cfg.nie.unfreeze_at if run.cfg.nie else None
     if at is not None and run.global_step >= at and run.policy.nie_frozen:
         for module in (run.policy.nie, run.policy.nie_encoder):
             if module is not None:
@@ -366,7 +366,7 @@ def rung_file(out: Path, rung: int) -> Path:
 
 def save_rungs(run: Run, steps_before: int) -> None:
     """Keep the policy for each ``eval_at`` rung this update reached (rank 0), with the step it was at."""
-    for rung in run.cfg["eval_at"] or []:
+    for rung in run.cfg.eval_at:
         if run.rank == 0 and steps_before < rung <= run.global_step:
             checkpoint.save(rung_file(run.out, rung), run.policy, run.cfg, {"global_step": run.global_step})
 
@@ -407,7 +407,7 @@ def check_ranks_agree(policy: ActorCritic) -> None:
         )
 
 
-def _train_job(cfg: dict) -> None:
+def _train_job(cfg: TrainConfig) -> None:
     print(f"wrote {train(cfg)}")
 
 
@@ -419,7 +419,7 @@ def _check_argv(argv: list[str]) -> list[str]:
     return argv
 
 
-main = hydra_command("rl_train", _train_job, rewrite_argv=_check_argv)
+main = hydra_command("rl_train", _train_job, rewrite_argv=_check_argv, typed=True)
 
 if __name__ == "__main__":
     main()

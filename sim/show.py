@@ -1,20 +1,22 @@
-"""A look at the world: ``python -m sim.show kitchen_01 --out view.png``.
+"""A look at the world: ``python -m sim.show scene=kitchen_01 out=view.png``.
 
 Draws a contact sheet of one scene: the agent's RGB, depth and segmentation
 views and a top-down map with walls, furniture, movable objects, the cells
-the agent can reach and the agent with its field of view. Extra arguments are
-Hydra overrides of ``conf/show.yaml`` (e.g. ``world.camera.resolution=128``).
+the agent can reach and the agent with its field of view. The settings are
+Hydra overrides of ``conf/show.yaml`` (e.g. ``world.camera.resolution=128 objects=8``).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
+import os
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from cli import compose, run_main
+from cli import UsageError, compose, run_main
+from cli.args import key_value_only
 from sim.config import world_config_from
 from sim.draw import contact_sheet
 from sim.world import World
@@ -50,25 +52,27 @@ def build_demo_world(cfg) -> World:
     return world
 
 
+def write_image(path: Path, bgr: np.ndarray) -> None:
+    """The sheet under a temporary name, then renamed (sim sits below data.atomic): never half an image."""
+    ok, encoded = cv2.imencode(path.suffix or ".png", bgr)
+    if not ok:
+        raise UsageError(f"out={path}: OpenCV cannot write {path.suffix!r} images; use .png or .jpg")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_bytes(encoded.tobytes())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.show", description=__doc__.split("\n\n")[0])
-    parser.add_argument(
-        "scene", nargs="?", default=None, help="scene name, e.g. kitchen_01 (default from conf/show.yaml)"
-    )
-    parser.add_argument("--out", default=None, help="PNG to write (default view.png)")
-    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. world.camera.resolution=128 objects=8")
-    args = parser.parse_intermixed_args(argv)
-    overrides = list(args.overrides)
-    if args.scene and "=" in args.scene:  # only overrides were given
-        overrides.insert(0, args.scene)
-    elif args.scene:
-        overrides.append(f"scene={args.scene}")
-    if args.out:
-        overrides.append(f"out={args.out}")
+    import sys
+
+    overrides = key_value_only(sys.argv[1:] if argv is None else list(argv), "sim.show", positional="scene")
     cfg = compose("show", overrides)
     world = build_demo_world(cfg)
     sheet = contact_sheet(world)
-    cv2.imwrite(cfg.out, sheet[..., ::-1])
+    write_image(Path(cfg.out), sheet[..., ::-1])
     print(
         f"wrote {cfg.out}: {world.scene.spec.name}, {len(world.objects)} movable objects, agent at {world.agent_pose}"
     )

@@ -93,7 +93,7 @@ RL_RES = 40  # the smallest images the policies' CNNs take
 @pytest.fixture(scope="module")
 def episodes_file(tmp_path_factory):
     """Two ObjPlace episodes of kitchen_03 at 40 px, as an episodes file (a train and a test split)."""
-    from rl.episodes import write
+    from rl.episode_file import write
     from rl.tasks import GenerationConfig, generate_objplace
 
     cfg = WorldConfig()

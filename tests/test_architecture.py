@@ -115,3 +115,15 @@ def test_data_and_the_models_load_no_physics_engine():
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "False"
+
+
+def test_the_env_imports_no_torch_zoo_or_ppo():
+    """An env worker process reads its rewards and episodes without the learner's stack."""
+    import subprocess
+    import sys
+
+    heavy = ("torch", "nie_models.zoo", "rl.ppo", "rl.config")
+    code = f"import sys, rl.env; print(sorted(m for m in {heavy} if m in sys.modules))"
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

@@ -76,7 +76,7 @@ def test_a_torn_engine_or_policy_is_named(tmp_path):
     ],
 )
 def test_episodes_naming_what_the_world_lacks_are_refused_when_loaded(tmp_path, episodes_file, change, says):
-    from rl.episodes import load_episodes
+    from rl.episode_file import load_episodes
 
     episode = json.loads(Path(episodes_file).read_text().splitlines()[0]) | change
     (tmp_path / "train.jsonl").write_text(json.dumps(episode) + "\n")

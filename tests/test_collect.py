@@ -156,7 +156,7 @@ def test_rerun_skips_finished_shards_and_refuses_a_different_config(tmp_path, da
 
 def test_killed_collector_resumes_to_exactly_the_uninterrupted_dataset(tmp_path, dataset):
     out = tmp_path / "killed"
-    args = ["--scenes", "kitchen_02,bathroom_28", *SMALL, "format=both", f"out={out}"]
+    args = ["scenes=kitchen_02,bathroom_28", *SMALL, "format=both", f"out={out}"]
     args[args.index("steps_per_episode=12")] = "steps_per_episode=12"
     proc = subprocess.Popen(
         [sys.executable, "-m", "collect", *args], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
@@ -268,7 +268,7 @@ def test_convert_adds_parquet_shards_equal_to_the_mcap_ones(tmp_path):
 
     out = collect(small(tmp_path, "mcap_only", extra=["format=mcap", "episodes_per_scene=1"]))
     assert not (out / "parquet").exists()
-    assert convert_main([str(out)]) == 0
+    assert convert_main([f"dataset={out}"]) == 0
     assert validate_dataset(out)[0] == []
     for a, b in zip(iter_dataset(out, "mcap"), iter_dataset(out, "parquet"), strict=True):
         for k in a:
@@ -276,7 +276,7 @@ def test_convert_adds_parquet_shards_equal_to_the_mcap_ones(tmp_path):
                 assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), k
             else:
                 assert a[k] == b[k], k
-    assert convert_main([str(out)]) == 0  # nothing left to convert: a no-op
+    assert convert_main([f"dataset={out}"]) == 0  # nothing left to convert: a no-op
 
 
 def test_a_version_1_parquet_shard_is_refused_saying_what_changed(dataset, tmp_path, monkeypatch):

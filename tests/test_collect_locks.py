@@ -104,7 +104,7 @@ def test_two_collectors_in_one_directory_collect_each_shard_once(tmp_path):
     assert sum("shard-00003: finished by another process" in t for t in texts) == 1
     assert all(f"{out}: complete" in t for t in texts)  # each saw the dataset finished
     result = subprocess.run(
-        [sys.executable, "-m", "data.validate", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "data.validate", f"dataset={out}"], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stdout
     assert temporaries(out) == [] and list(out.rglob(".*.lock")) == []

@@ -27,7 +27,7 @@ def _bench_module():
 @pytest.fixture(scope="module")
 def obsnav_env(tmp_path_factory):
     """Three ObsNav episodes of bedroom_02 (as tests/test_rl.py makes them), written and read back as a file."""
-    from rl.episodes import write
+    from rl.episode_file import write
 
     cfg = WorldConfig()
     cfg.camera.resolution = RL_RES

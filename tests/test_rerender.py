@@ -28,7 +28,7 @@ def rows(root, fmt="parquet"):
 
 def test_at_the_sources_settings_every_row_comes_back_byte_for_byte(source, tmp_path):
     out = tmp_path / "same"
-    assert main([str(source), f"out={out}", "progress=false"]) == 0
+    assert main([f"src={source}", f"out={out}", "progress=false"]) == 0
     assert validate_dataset(out)[0] == []
     before, after = rows(source), rows(out)
     assert len(after) == len(before) == 48
@@ -45,7 +45,7 @@ def test_at_the_sources_settings_every_row_comes_back_byte_for_byte(source, tmp_
 
 def test_another_resolution_keeps_the_rows_and_renders_the_same_states(source, tmp_path):
     out = tmp_path / "big"
-    assert main([str(source), f"out={out}", "resolution=56", "format=parquet", "progress=false"]) == 0
+    assert main([f"src={source}", f"out={out}", "resolution=56", "format=parquet", "progress=false"]) == 0
     assert validate_dataset(out)[0] == []
     for a, b in zip(rows(source), rows(out)):
         assert b["rgb"].shape == (56, 56, 3) and b["depth"].shape == (56, 56) and b["segmentation"].shape == (56, 56)
@@ -76,3 +76,13 @@ def test_the_source_must_be_a_finished_dataset_and_not_the_output(source, tmp_pa
         rerender_config(source, [f"out={source}"])
     with pytest.raises((FileNotFoundError, ValueError), match="manifest"):
         rerender_config(tmp_path, [])
+
+
+def test_the_old_positional_form_is_refused_with_the_new_command(source, tmp_path):
+    with pytest.raises(ValueError) as err:
+        main([str(source), f"out={tmp_path / 'x'}"])
+    assert str(err.value) == (
+        f"python -m collect.rerender takes key=value settings only; "
+        f"write: python -m collect.rerender src={source} out={tmp_path / 'x'}"
+    )
+    assert not (tmp_path / "x").exists()

@@ -20,12 +20,12 @@ SUITES = sorted({p.parent.parent for p in (ROOT / "results").glob("*/*/seed*.jso
 def test_committed_tables_render_the_summary_of_exactly_the_committed_records(folder):
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["records_sha256"] == records_digest(folder), (
-        f"results/{folder.name}'s records changed since summary.json: python -m rl.report results/{folder.name}"
+        f"results/{folder.name}'s records changed since summary.json: python -m rl.report dir=results/{folder.name}"
     )
     text = suite_text(folder.name, summary)
-    assert (folder / "README.md").read_text() == text, f"rerun: python -m rl.report results/{folder.name}"
+    assert (folder / "README.md").read_text() == text, f"rerun: python -m rl.report dir=results/{folder.name}"
     assert readme_block((ROOT / "docs" / "results.md").read_text(), folder.name) == text, (
-        f"docs/results.md's tables of {folder.name} are stale: python -m rl.report results/{folder.name}"
+        f"docs/results.md's tables of {folder.name} are stale: python -m rl.report dir=results/{folder.name}"
     )
 
 

@@ -13,12 +13,19 @@ from conftest import block, room
 from gymnasium.utils.env_checker import check_env
 
 from nie_models import zoo
-from rl.config import task_rewards
 from rl.env import InteractiveNavEnv
 from rl.metrics import EpisodeTracker
 from rl.ppo import PPOConfig, advantages, losses, minibatch, update
 from rl.rollout import collect_rollout, reset
-from rl.tasks import EpisodeSpec, GenerationConfig, generate_objplace, generate_obsnav, load_episode, pushes_to_open
+from rl.tasks import (
+    EpisodeSpec,
+    GenerationConfig,
+    generate_objplace,
+    generate_obsnav,
+    load_episode,
+    pushes_to_open,
+    task_rewards,
+)
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.config import WorldConfig
 from sim.world import World
@@ -360,7 +367,7 @@ def test_the_training_gru_gives_nn_grus_outputs_and_gradients():
 
 
 def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
-    from rl.episodes import write
+    from rl.episode_file import write
 
     eps_dir = tmp_path / "episodes"
     write(eps_dir, "train", obsnav_episodes, {})
@@ -433,7 +440,7 @@ def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys)
     from omegaconf import OmegaConf
 
     from cli import compose
-    from rl.episodes import write
+    from rl.episode_file import write
     from rl.train import train
 
     write(tmp_path / "eps", "train", obsnav_episodes, {})
@@ -526,7 +533,7 @@ def test_a_frozen_engine_gives_the_same_features_from_the_rollout_cache():
 def test_torchrun_decentralised_ppo_keeps_one_model(tmp_path, obsnav_episodes):
     """Two ranks over gloo: gradients averaged, one set of outputs, and rl.train's own
     end-of-run check that every rank holds rank 0's weights passes."""
-    from rl.episodes import write
+    from rl.episode_file import write
 
     write(tmp_path / "eps", "train", obsnav_episodes, {})
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "rl.train"]

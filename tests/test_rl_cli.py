@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from cli import compose
 from rl import eval as rl_eval
 from rl import train as rl_train
-from rl.episodes import load_episodes, write
+from rl.episode_file import load_episodes, write
 
 ROOT = Path(__file__).resolve().parents[1]
 RES = 40

@@ -12,10 +12,10 @@ from cli import CONF_DIR, compose
 from nie_models import zoo
 from nie_models.nie import NIEConfig
 from nie_models.zoo import ZooModel
-from rl.config import NIESource, TaskConfig
+from rl.config import NIESource
 from rl.ppo import PPOConfig
 from rl.report import method_label
-from rl.tasks import TASKS, GenerationConfig
+from rl.tasks import TASKS, GenerationConfig, TaskConfig
 
 GROUPS = {"model": ZooModel, "task": TaskConfig, "nie": NIESource}
 
@@ -96,7 +96,7 @@ def test_nie_selects_the_nie_model_and_never_its_alpha(overrides, model, alpha):
 
 @pytest.mark.parametrize("task, step, opened", [("obsnav", -0.01, 0.5), ("objplace", -0.002, 0.0)])
 def test_reward_terms_are_the_tasks(task, step, opened):
-    from rl.config import task_rewards
+    from rl.tasks import task_rewards
 
     cfg = OmegaConf.to_container(compose("rl_train", [f"task={task}"]), resolve=True)
     assert cfg["task"]["rewards"] == task_rewards(task)
@@ -111,3 +111,30 @@ def test_the_diagnosis_variants_are_labelled_by_their_zoo_models():
     assert method_label("nie-detached") == "NIE, summary detached"
     assert method_label("nie-own-encoder") == "NIE, own encoder"
     assert method_label("nie-thawed") == "NIE (pretrained, frozen then joint)"
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [[], ["+nie=pretrained"], ["+nie=scratch", "model=nie_alpha10", "ppo=paper"], ["+nie=thawed", "eval_at=[3000]"]],
+)
+def test_rl_train_gets_its_typed_config_holding_exactly_what_the_dict_held(overrides):
+    """rl.train works on a TrainConfig (cfg.ppo.lr); what it stores (checkpoints, records) is that
+    config's dict, the same as Hydra's resolved dict, so every file keeps its meaning."""
+    from rl.config import TrainConfig, as_train_config
+
+    composed = compose("rl_train", overrides)
+    typed = OmegaConf.to_object(composed)
+    plain = OmegaConf.to_container(composed, resolve=True)
+    assert isinstance(typed, TrainConfig) and isinstance(typed.ppo, PPOConfig) and isinstance(typed.model, ZooModel)
+    assert dataclasses.asdict(typed) == plain
+    assert as_train_config(plain) == typed  # a checkpoint's or a test's dict reads back to the same object
+    assert typed.ppo.lr == plain["ppo"]["lr"] and (typed.nie is None) == ("nie" not in plain or plain["nie"] is None)
+
+
+def test_a_dict_of_the_wrong_type_is_one_line():
+    from cli import UsageError
+    from rl.config import as_train_config
+
+    plain = OmegaConf.to_container(compose("rl_train"), resolve=True)
+    with pytest.raises(UsageError, match="num_envs"):
+        as_train_config(plain | {"num_envs": "many"})

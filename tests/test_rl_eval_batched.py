@@ -12,7 +12,7 @@ from conftest import RL_RES, constant_segmenter
 
 from nie_models import zoo
 from rl.env import InteractiveNavEnv
-from rl.episodes import load_episodes
+from rl.episode_file import load_episodes
 from rl.eval import RandomPolicy, episode_generator, evaluate
 from rl.perception import LearnedMasks
 from sim.catalog import CATEGORIES

@@ -46,7 +46,7 @@ def test_registered_envs_pass_the_checkers_through_make(task, episodes):
 
 
 def test_make_reads_an_episodes_file(tmp_path, episodes):
-    from rl.episodes import write
+    from rl.episode_file import write
 
     path = write(tmp_path, "val", episodes["objplace"], {})
     env = gym.make(ENV_IDS["objplace"], episodes=str(path), resolution=RES, shuffle=False)

@@ -32,7 +32,7 @@ def copy(dataset, tmp_path):
 
 
 def run_validate(root, capsys) -> tuple[int, list[str]]:
-    code = main([str(root)])
+    code = main([f"dataset={root}"])
     return code, [line for line in capsys.readouterr().out.splitlines() if line.startswith("problem: ")]
 
 

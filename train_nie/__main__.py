@@ -42,9 +42,7 @@ def _fit(cfg: dict, run: RunFolder) -> dict:
     dm.setup()
     for split in ("train", "val"):
         if not len(dm.datasets[split]):
-            raise UsageError(
-                f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes kitchens)"
-            )
+            raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. scenes=kitchens)")
     model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
     best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min")
     # its own callback: with save_last, Lightning renews last.ckpt only in epochs that beat the best

@@ -45,7 +45,7 @@ def _fit(cfg: dict, run: RunFolder) -> dict:
     dm.setup()
     for split in ("train", "val"):
         if not len(dm.datasets[split]):
-            raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. --scenes all)")
+            raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. scenes=all)")
     resolution = manifest["config"]["resolution"]
     model = SegmenterTraining(resolution, cfg["model"], cfg["lr"], cfg["weight_decay"], cfg["dice_weight"])
     best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/miou", mode="max")

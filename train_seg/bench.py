@@ -1,6 +1,6 @@
 """Segmenter inference time per frame beside the simulator's step, in one process and one run.
 
-    python -m train_seg.bench [--checkpoint checkpoints/seg/segmenter.pt] [--threads 1]
+    python -m train_seg.bench [checkpoint=checkpoints/seg/segmenter.pt] [threads=1] [resolutions=[64,224]]
 
 For 64 and 224 px: the mean time of one navigation step of the world (render
 included, 10 movable objects, as bench/sim_step.py) and the segmenter's
@@ -10,12 +10,14 @@ default architecture is timed (the weights do not change the time).
 
 from __future__ import annotations
 
-import argparse
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
+from cli import run_main
+from cli.args import settings
 from nie_models.segmenter import Segmenter, load_segmenter, predict_categories
 from sim.actions import Action
 from sim.config import WorldConfig
@@ -51,13 +53,18 @@ def segmenter_ms(model: Segmenter, resolution: int, batch: int, repeats: int) ->
     return 1000 * (time.perf_counter() - t) / repeats / batch
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--checkpoint", default=None)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (1: as RL runs beside its envs)")
-    parser.add_argument("--resolutions", type=int, nargs="+", default=[64, 224])
-    parser.add_argument("--steps", type=int, default=300)
-    args = parser.parse_args()
+@dataclass
+class SegBenchConfig:
+    """Every setting of ``python -m train_seg.bench``."""
+
+    checkpoint: str | None = None  # train_seg's export; none: the default architecture, untrained
+    threads: int = 1  # torch threads (1: as RL runs beside its envs)
+    resolutions: list[int] = field(default_factory=lambda: [64, 224])
+    steps: int = 300  # world steps timed per resolution
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = settings(SegBenchConfig, argv, "train_seg.bench")
     torch.set_num_threads(args.threads)
     model = load_segmenter(args.checkpoint)[0] if args.checkpoint else Segmenter()
     params = sum(p.numel() for p in model.parameters())
@@ -72,4 +79,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

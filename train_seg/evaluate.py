@@ -1,8 +1,8 @@
 """IoU per category of an exported segmenter on one split of any dataset.
 
-    python -m train_seg.evaluate DATA [--checkpoint checkpoints/seg/segmenter.pt] [--split val] [--out DIR]
+    python -m train_seg.evaluate data=DIR [checkpoint=checkpoints/seg/segmenter.pt] [split=val] [out=DIR]
 
-Prints the markdown table; with ``--out`` also writes ``<split>_metrics.json``
+Prints the markdown table; with ``out=DIR`` also writes ``<split>_metrics.json``
 and ``<split>_metrics.md`` there. ``python -m train_seg`` reports the test
 split itself; this gives the others (val: unseen scenes, seen variants), or
 another dataset's.
@@ -10,12 +10,13 @@ another dataset's.
 
 from __future__ import annotations
 
-import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from cli import UsageError, run_main
+from cli.args import settings
 from data.atomic import write_text_atomic
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.segmenter import CLASS_NAMES, category_targets, load_segmenter, predict_categories
@@ -37,14 +38,24 @@ def evaluate(checkpoint: str | Path, data: str | Path, split: str, batch_size: i
     return {"dataset": str(data), "split": split, "checkpoint": str(checkpoint)} | summarise(report)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("data")
-    parser.add_argument("--checkpoint", default="checkpoints/seg/segmenter.pt")
-    parser.add_argument("--split", default="val", choices=["train", "val", "test"])
-    parser.add_argument("--batch-size", type=int, default=64)
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
+SPLITS = ("train", "val", "test")
+
+
+@dataclass
+class EvaluateConfig:
+    """Every setting of ``python -m train_seg.evaluate``."""
+
+    data: str = "???"  # a dataset directory
+    checkpoint: str = "checkpoints/seg/segmenter.pt"  # train_seg's export
+    split: str = "val"  # train | val | test
+    batch_size: int = 64
+    out: str | None = None  # also write <split>_metrics.json and .md there
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = settings(EvaluateConfig, argv, "train_seg.evaluate", positional="data")
+    if args.split not in SPLITS:
+        raise UsageError(f"split={args.split!r}; valid: {', '.join(SPLITS)}")
     record = evaluate(args.checkpoint, args.data, args.split, args.batch_size)
     table = markdown_table(record, f"Segmenter, {args.split} split of {Path(args.data).name}")
     print(table, end="")

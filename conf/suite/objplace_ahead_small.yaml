@@ -25,5 +25,5 @@ prepare:
        generation.agent_max_distance_m=1.0, generation.target_pushes=1,
        "generation.target_push_actions=[PushAhead]", out=episodes/objplace_ahead_small, workers=2, progress=false]
   checkpoints/nie/bedrooms_64.pt:
-    - [collect, --scenes, bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
+    - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]

@@ -28,5 +28,5 @@ prepare:
        generation.max_distance_m=1.0, generation.distractors_in_way=0,
        generation.agent_max_distance_m=1.0, generation.target_pushes=1, out=episodes/objplace_small, workers=2, progress=false]
   checkpoints/nie/bedrooms_64.pt:
-    - [collect, --scenes, bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
+    - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]

@@ -24,5 +24,5 @@ prepare:
     - [rl.episodes, task=obsnav, split=test, scenes=bedrooms, count=250, generation.min_distance_m=1.0,
        generation.max_distance_m=3.0, out=episodes/obsnav_small, workers=2, progress=false]
   checkpoints/nie/bedrooms_64.pt:
-    - [collect, --scenes, bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
+    - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]

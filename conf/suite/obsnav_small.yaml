@@ -30,14 +30,14 @@ prepare:
     - [rl.episodes, task=obsnav, split=test, scenes=bedrooms, count=250, generation.min_distance_m=1.0,
        generation.max_distance_m=3.0, out=episodes/obsnav_small, workers=2, progress=false]
   checkpoints/nie/bedrooms_64.pt:
-    - [collect, --scenes, bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
+    - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
   checkpoints/nie/bedrooms_64_rigid.pt:  # as train_nie.benchmark trains its "rigid" model
-    - [collect, --scenes, bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
+    - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, nie.predictor=rigid, nie.use_visual=false,
        out=runs/train_nie/bedrooms_64_rigid, export=checkpoints/nie/bedrooms_64_rigid.pt,
        trainer.enable_progress_bar=false]
   checkpoints/seg/segmenter.pt:  # results/segmenter/README.md (which trained 3 epochs, then resumed to 6)
-    - [collect, --scenes, all, episodes_per_scene=2, resolution=64, out=datasets/seg_all_64, workers=2, progress=false]
+    - [collect, scenes=all, episodes_per_scene=2, resolution=64, out=datasets/seg_all_64, workers=2, progress=false]
     - [train_seg, data=datasets/seg_all_64, out=runs/train_seg/seg_all_64_rgbd, max_epochs=6, torch_threads=1,
        trainer.enable_progress_bar=false]
