@@ -292,17 +292,20 @@ class TransitionDataset(Dataset):
 
 
 class RowGroupShuffleSampler(Sampler[int]):
-    """Random order that keeps the rows of one row group together.
+    """Random order that keeps the rows of ``window`` row groups together.
 
-    Groups come in random order; rows within a group are shuffled. The order is
-    a function of the seed and the epoch only (a DataLoader with workers asks
-    for it twice); call ``set_epoch`` for a new one, as Lightning does each
-    epoch, like torch's DistributedSampler.
+    Groups come in random order, ``window`` at a time; the rows of a window are
+    shuffled together (window 1: each group's rows stay together, so each group
+    is decoded once; train_seg mixes 8 groups, as one group is one episode). The
+    order is a function of the seed and the epoch only (a DataLoader with
+    workers asks for it twice); call ``set_epoch`` for a new one, as Lightning
+    does each epoch, like torch's DistributedSampler.
     """
 
-    def __init__(self, dataset: TransitionDataset, seed: int = 0):
+    def __init__(self, dataset: TransitionDataset, seed: int = 0, window: int = 1):
         self.dataset = dataset
         self.seed = seed
+        self.window = window
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -314,9 +317,10 @@ class RowGroupShuffleSampler(Sampler[int]):
     def __iter__(self):
         rng = np.random.default_rng([self.seed, self.epoch])
         groups = self.dataset.index[:, 0] * 1_000_000 + self.dataset.index[:, 1]
+        keys = rng.permutation(np.unique(groups))
         order = []
-        for key in rng.permutation(np.unique(groups)):
-            rows = np.flatnonzero(groups == key)
+        for start in range(0, len(keys), self.window):
+            rows = np.flatnonzero(np.isin(groups, keys[start : start + self.window]))
             order += rng.permutation(rows).tolist()
         return iter(order)
 

@@ -342,18 +342,30 @@ def _tv_stand(w, d, rng, col):
     return parts, h
 
 
+def _carcass(w, d, h, wood, top, kick_h, kick_shade, body_inset=0.01, kick_inset=0.02):
+    """A case piece's box: the body set back by _INSET behind the front, a top slab over the whole
+    footprint, and a dark kick plinth under the front (cabinet, wardrobe, nightstand, dresser)."""
+    fy, by = -d / 2, d / 2
+    face = fy + _INSET
+    return [
+        _block((-w / 2 + body_inset, face, 0), (w / 2 - body_inset, by, h - top), wood),
+        _block((-w / 2, fy, h - top), (w / 2, by, h), _shade(wood, 0.85)),
+        _block(
+            (-w / 2 + kick_inset, face - 0.003, 0),
+            (w / 2 - kick_inset, face + 0.001, kick_h),
+            _shade(wood, kick_shade),
+            collide=False,
+        ),
+    ]
+
+
 def _cabinet(w, d, rng, col):
     """Sideboard: doors either side of a drawer column, top slab overhangs the front."""
     h = float(rng.uniform(0.75, 0.9))
-    fy, by = -d / 2, d / 2
-    face = fy + _INSET
+    face = -d / 2 + _INSET
     wood = col["wood"]
     seam = _shade(wood, 0.55)
-    parts = [
-        _block((-w / 2 + 0.01, face, 0), (w / 2 - 0.01, by, h - 0.03), wood),
-        _block((-w / 2, fy, h - 0.03), (w / 2, by, h), _shade(wood, 0.85)),
-        _block((-w / 2 + 0.02, face - 0.003, 0), (w / 2 - 0.02, face + 0.001, 0.07), _shade(wood, 0.4), collide=False),
-    ]
+    parts = _carcass(w, d, h, wood, top=0.03, kick_h=0.07, kick_shade=0.4)
     col_w = w / 3
     parts += _doors(-w / 2 + 0.01, -col_w / 2, 0.08, h - 0.05, 1, face, seam, col["metal"])
     parts += _drawers(-col_w / 2, col_w / 2, 0.08, h - 0.05, 3, 1, face, seam, col["metal"], knobs=True, edges=True)
@@ -436,14 +448,10 @@ def _bed(w, d, rng, col):
 
 def _wardrobe(w, d, rng, col):
     h = float(rng.uniform(1.95, 2.1))
-    fy, by = -d / 2, d / 2
-    face = fy + _INSET
+    face = -d / 2 + _INSET
     wood = col["wood"]
-    parts = [
-        _block((-w / 2, face, 0), (w / 2, by, h - 0.04), wood),
-        _block((-w / 2, fy, h - 0.04), (w / 2, by, h), _shade(wood, 0.85)),  # cornice
-        _block((-w / 2 + 0.01, face - 0.003, 0), (w / 2 - 0.01, face + 0.001, 0.08), _shade(wood, 0.45), collide=False),
-    ]
+    # the top slab is its cornice
+    parts = _carcass(w, d, h, wood, top=0.04, kick_h=0.08, kick_shade=0.45, body_inset=0, kick_inset=0.01)
     n = 3 if w > 1.4 else 2
     parts += _doors(-w / 2 + 0.01, w / 2 - 0.01, 0.09, h - 0.06, n, face, _shade(wood, 0.55), col["metal"])
     return parts, h
@@ -451,14 +459,9 @@ def _wardrobe(w, d, rng, col):
 
 def _nightstand(w, d, rng, col):
     h = float(rng.uniform(0.5, 0.6))
-    fy, by = -d / 2, d / 2
-    face = fy + _INSET
+    face = -d / 2 + _INSET
     wood = col["wood"]
-    parts = [
-        _block((-w / 2 + 0.01, face, 0), (w / 2 - 0.01, by, h - 0.025), wood),
-        _block((-w / 2, fy, h - 0.025), (w / 2, by, h), _shade(wood, 0.85)),
-        _block((-w / 2 + 0.02, face - 0.003, 0), (w / 2 - 0.02, face + 0.001, 0.06), _shade(wood, 0.45), collide=False),
-    ]
+    parts = _carcass(w, d, h, wood, top=0.025, kick_h=0.06, kick_shade=0.45)
     parts += _drawers(
         -w / 2 + 0.02,
         w / 2 - 0.02,
@@ -476,15 +479,10 @@ def _nightstand(w, d, rng, col):
 
 def _dresser(w, d, rng, col):
     h = float(rng.uniform(0.8, 1.0))
-    fy, by = -d / 2, d / 2
-    face = fy + _INSET
+    face = -d / 2 + _INSET
     wood = col["wood"]
     seam = _shade(wood, 0.55)
-    parts = [
-        _block((-w / 2 + 0.01, face, 0), (w / 2 - 0.01, by, h - 0.03), wood),
-        _block((-w / 2, fy, h - 0.03), (w / 2, by, h), _shade(wood, 0.85)),
-        _block((-w / 2 + 0.02, face - 0.003, 0), (w / 2 - 0.02, face + 0.001, 0.07), _shade(wood, 0.45), collide=False),
-    ]
+    parts = _carcass(w, d, h, wood, top=0.03, kick_h=0.07, kick_shade=0.45)
     rows = int(rng.integers(3, 5))
     cols = 2 if w > 1.1 else 1
     parts += _drawers(-w / 2 + 0.02, w / 2 - 0.02, 0.08, h - 0.045, rows, cols, face, seam, col["metal"])

@@ -1,4 +1,6 @@
+import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,6 +9,8 @@ from sim.config import WorldConfig
 from sim.scenes import FurnitureItem, SceneSpec
 from sim.shapes import BOX, BodyDesign, Part
 from sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def block(x0, y0, x1, y1, height=1.0) -> FurnitureItem:
@@ -90,16 +94,30 @@ def raw_yaml(path) -> dict:
 RL_RES = 40  # the smallest images the policies' CNNs take
 
 
-@pytest.fixture(scope="module")
-def episodes_file(tmp_path_factory):
-    """Two ObjPlace episodes of kitchen_03 at 40 px, as an episodes file (a train and a test split)."""
-    from rl.episode_file import write
-    from rl.tasks import GenerationConfig, generate_objplace
+def make_episodes(task: str, scene: str, first_seed: int, count: int) -> list:
+    """The episodes that seeds first_seed .. first_seed + count - 1 give in ``scene`` at 40 px (None skipped)."""
+    from rl.tasks import GENERATORS, GenerationConfig
 
     cfg = WorldConfig()
     cfg.camera.resolution = RL_RES
     with World(cfg) as w:
-        eps = [e for e in (generate_objplace(w, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)) if e]
+        made = (GENERATORS[task](w, scene, first_seed + i, i, GenerationConfig()) for i in range(count))
+        return [e for e in made if e]
+
+
+def run_module(module: str, *args, timeout: float = 300, **kw) -> subprocess.CompletedProcess:
+    """``python -m module args`` from the repository root, its output captured as text."""
+    return subprocess.run(
+        [sys.executable, "-m", module, *map(str, args)], cwd=ROOT, capture_output=True, text=True, timeout=timeout, **kw
+    )
+
+
+@pytest.fixture(scope="module")
+def episodes_file(tmp_path_factory):
+    """Two ObjPlace episodes of kitchen_03 at 40 px, as an episodes file (a train and a test split)."""
+    from rl.episode_file import write
+
+    eps = make_episodes("objplace", "kitchen_03", 2000, 2)
     folder = tmp_path_factory.mktemp("eps")
     write(folder, "test", eps, {})
     return write(folder, "train", eps, {})

@@ -1,11 +1,10 @@
 """One grammar: every command reads key=value; the old forms are refused with the command as written now."""
 
-import subprocess
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from conftest import run_module
 
 from cli import UsageError
 from cli.args import key_value_only, settings
@@ -69,6 +68,6 @@ def test_bad_settings_are_one_line_naming_what_is_valid(argv, message):
     ],
 )
 def test_commands_refuse_the_old_grammar_in_one_line(module, old, new):
-    done = subprocess.run([sys.executable, "-m", module, *old], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    done = run_module(module, *old, timeout=120)
     assert done.returncode == 2
     assert done.stderr == f"error: python -m {module} takes key=value settings only; write: python -m {module} {new}\n"

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import run_module
 from torch.utils.data import BatchSampler
 
 from collect.config import collect_config
@@ -29,9 +30,7 @@ def small(tmp_path, name="ds", extra=()):
 
 
 def run_cli(*args, timeout=120, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "collect", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout, **kw
-    )
+    return run_module("collect", *args, timeout=timeout, **kw)
 
 
 def shard_digests(root: Path) -> dict:

@@ -1,12 +1,12 @@
 """Bad settings and failed writes: one line on stderr, exit status 2, nothing left behind."""
 
 import errno
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from conftest import run_module
 
 from collect.__main__ import main as run
 from collect.config import collect_config
@@ -95,9 +95,7 @@ def test_out_that_is_a_file_is_refused(tmp_path, cli):
 def test_the_real_command_prints_one_line_and_no_traceback(tmp_path):
     out = tmp_path / "ds"
     args = ["--scenes", "kitchen_02", "episodes_per_scene=abc", f"out={out}", *hydra_quiet(tmp_path)]
-    result = subprocess.run(
-        [sys.executable, "-m", "collect", *args], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
+    result = run_module("collect", *args, timeout=120)
     assert result.returncode == 2
     assert result.stderr == f"error: {ABC}\n"
     assert not out.exists()

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import run_module
 
 from collect.config import collect_config
 from collect.run import collect
@@ -103,9 +104,7 @@ def test_two_collectors_in_one_directory_collect_each_shard_once(tmp_path):
     assert collections.Counter(collected(logs[0]) + collected(logs[1])) == {i: 1 for i in range(6)}
     assert sum("shard-00003: finished by another process" in t for t in texts) == 1
     assert all(f"{out}: complete" in t for t in texts)  # each saw the dataset finished
-    result = subprocess.run(
-        [sys.executable, "-m", "data.validate", f"dataset={out}"], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
+    result = run_module("data.validate", f"dataset={out}", timeout=120)
     assert result.returncode == 0, result.stdout
     assert temporaries(out) == [] and list(out.rglob(".*.lock")) == []
     alone = collect(collect_config(["scenes=kitchen_02", "episodes_per_scene=6", *SHARDS, f"out={tmp_path / 'one'}"]))

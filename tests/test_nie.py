@@ -1,12 +1,11 @@
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import lightning as L
 import pytest
 import torch
 from conftest import TINY_RES as RES
+from conftest import run_module
 
 from data.dataset import TransitionDataModule, TransitionDataset
 from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig, nie_loss
@@ -165,13 +164,7 @@ def test_short_training_lowers_the_validation_loss_and_checkpoints_reload(tiny_d
 def test_train_nie_runs_end_to_end(tiny_dataset, tmp_path):
     out, export = tmp_path / "run", tmp_path / "exported" / "nie.pt"
     args = [f"data={tiny_dataset}", f"out={out}", f"export={export}", "max_epochs=2", "num_workers=0"]
-    result = subprocess.run(
-        [sys.executable, "-m", "train_nie", *args, "trainer.enable_progress_bar=false"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_module("train_nie", *args, "trainer.enable_progress_bar=false")
     assert result.returncode == 0, result.stderr[-2000:]
     for f in (
         "nie.pt",
@@ -186,13 +179,7 @@ def test_train_nie_runs_end_to_end(tiny_dataset, tmp_path):
     assert export.read_bytes() == (out / "nie.pt").read_bytes()
     metrics = json.loads((out / "test_metrics.json").read_text())
     assert {"test/loss", "test/static", "test/egomotion", "test/push/nie"} <= set(metrics)
-    bad = subprocess.run(
-        [sys.executable, "-m", "train_nie", f"data={tmp_path / 'nope'}", f"out={tmp_path / 'bad'}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    bad = run_module("train_nie", f"data={tmp_path / 'nope'}", f"out={tmp_path / 'bad'}", timeout=120)
     assert bad.returncode == 2 and "not a finished dataset" in bad.stderr
 
 

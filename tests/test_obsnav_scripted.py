@@ -5,13 +5,10 @@ import math
 from pathlib import Path
 
 import pytest
-from conftest import RL_RES
+from conftest import RL_RES, make_episodes
 
 from rl.env import InteractiveNavEnv
 from rl.metrics import SUCCESS_M
-from rl.tasks import GenerationConfig, generate_obsnav
-from sim.config import WorldConfig
-from sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_STEPS = 100
@@ -29,10 +26,7 @@ def obsnav_env(tmp_path_factory):
     """Three ObsNav episodes of bedroom_02 (as tests/test_rl.py makes them), written and read back as a file."""
     from rl.episode_file import write
 
-    cfg = WorldConfig()
-    cfg.camera.resolution = RL_RES
-    with World(cfg) as w:
-        eps = [e for e in (generate_obsnav(w, "bedroom_02", 1000 + i, i, GenerationConfig()) for i in range(4)) if e]
+    eps = make_episodes("obsnav", "bedroom_02", 1000, 4)
     assert len(eps) >= 3
     path = write(tmp_path_factory.mktemp("obsnav"), "test", eps[:3], {})
     env = InteractiveNavEnv("obsnav", path, {"camera": {"resolution": RL_RES}}, MAX_STEPS, shuffle=False)

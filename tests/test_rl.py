@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from conftest import block, room
+from conftest import block, room, run_module
 from gymnasium.utils.env_checker import check_env
 
 from nie_models import zoo
@@ -395,13 +395,7 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
     ]
     for extra, name in (([], "ppo"), *engines):
         out = tmp_path / name
-        r = subprocess.run(
-            [sys.executable, "-m", "rl.train", *common, *extra, f"out={out}"],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+        r = run_module("rl.train", *common, *extra, f"out={out}")
         assert r.returncode == 0, r.stderr[-3000:]
         for f in ("policy.pt", "checkpoint.pt", "metrics.csv", "training_curves.png"):
             assert (out / f).exists(), (name, f)

@@ -3,12 +3,11 @@ valid choices, and nothing written to out."""
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from conftest import run_module
 from omegaconf import OmegaConf
 
 from cli import compose
@@ -40,7 +39,7 @@ def snapshot(folder: Path) -> dict:
 
 
 def run_cli(module, *args):
-    return subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    return run_module(module, *args, timeout=120)
 
 
 def test_the_cli_refuses_an_unknown_vector_mode_in_one_line(tmp_path):

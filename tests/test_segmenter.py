@@ -2,19 +2,18 @@
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from conftest import run_module
 from omegaconf import OmegaConf
 
 from cli import compose
 from collect.config import collect_config
 from collect.run import collect
-from data.dataset import TransitionDataset
+from data.dataset import RowGroupShuffleSampler, TransitionDataset
 from nie_models.segmenter import (
     CLASS_NAMES,
     NUM_CLASSES,
@@ -28,7 +27,6 @@ from nie_models.segmenter import (
 from sim.catalog import CATEGORIES
 from train_seg.__main__ import train
 from train_seg.config import TrainSegConfig
-from train_seg.data import WindowShuffleSampler
 from train_seg.evaluate import evaluate
 from train_seg.module import SegmenterTraining, iou_metric
 from train_seg.report import markdown_table, summarise
@@ -144,13 +142,28 @@ def test_training_batches_mix_the_row_groups_of_a_window():
         def __len__(self):
             return len(self.index)
 
-    sampler = WindowShuffleSampler(Rows(), window=8, seed=0)
+    sampler = RowGroupShuffleSampler(Rows(), seed=0, window=8)
     order = list(sampler)
     assert sorted(order) == list(range(320))
     assert len(set(Rows.index[order[:32], 1])) >= 5, "a batch should hold frames of several episodes"
     assert list(sampler) == order  # the same for the same seed and epoch (workers ask twice)
     sampler.set_epoch(1)
     assert list(sampler) != order
+
+
+def test_a_window_of_one_group_is_the_order_train_nie_always_had():
+    class Rows:  # uneven groups in two shards
+        index = np.array([(s, g, r) for s in range(2) for g in range(5) for r in range(3 + g)])
+
+        def __len__(self):
+            return len(self.index)
+
+    rng = np.random.default_rng([7, 2])  # the sampler's order before it took windows, written out
+    groups = Rows.index[:, 0] * 1_000_000 + Rows.index[:, 1]
+    before = [i for key in rng.permutation(np.unique(groups)) for i in rng.permutation(np.flatnonzero(groups == key))]
+    sampler = RowGroupShuffleSampler(Rows(), seed=7)
+    sampler.set_epoch(2)
+    assert list(sampler) == before
 
 
 def test_config_composes_to_the_schema_defaults():
@@ -187,13 +200,7 @@ def test_train_selects_on_val_tests_exports_and_resumes(dataset, tmp_path):
 def test_data_that_is_a_file_fails_in_one_line(tmp_path):
     file = tmp_path / "not_a_dataset.txt"
     file.write_text("x")
-    run = subprocess.run(
-        [sys.executable, "-m", "train_seg", f"data={file}", f"out={tmp_path / 'run'}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    run = run_module("train_seg", f"data={file}", f"out={tmp_path / 'run'}", timeout=120)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and "not a directory" in lines[0]

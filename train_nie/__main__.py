@@ -13,19 +13,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 
 import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml composes)
-from cli import UsageError, hydra_command
+from cli import hydra_command
 from data.atomic import atomic_path, write_json_atomic
 from data.dataset import TransitionDataModule
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
-from training.resume import AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV
 from training.run_folder import RunFolder, resumable_run
+from training.trainer import require_splits, resumable_trainer
 
 # the settings that change what is learnt: a run folder resumes only a run made with the same ones
 RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "nie")
@@ -37,26 +35,14 @@ def train(cfg: dict) -> dict:
 
 
 def _fit(cfg: dict, run: RunFolder) -> dict:
-    data, manifest, out, last, resume, keep_rows = run.data, run.manifest, run.out, run.last, run.resume, run.keep_rows
+    data, manifest, out, last, resume = run.data, run.manifest, run.out, run.last, run.resume
     dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
     dm.setup()
-    for split in ("train", "val"):
-        if not len(dm.datasets[split]):
-            raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. scenes=kitchens)")
+    require_splits(dm.datasets, data, example="scenes=kitchens")
     model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
-    best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min")
-    # its own callback: with save_last, Lightning renews last.ckpt only in epochs that beat the best
-    every_epoch = ModelCheckpoint(out / "checkpoints", "last", enable_version_counter=False)
-    metrics_log = MetricsCSV(out, keep_rows)
-    trainer = L.Trainer(
-        max_epochs=cfg["max_epochs"],
-        default_root_dir=out,
-        logger=[metrics_log, TensorBoardLogger(out, name="tensorboard", version="")],
-        callbacks=[best, every_epoch, LogRowsInCheckpoint(metrics_log)],
-        plugins=[AtomicCheckpointIO()],
-        deterministic="warn",
-        **cfg["trainer"],
-    )
+    tensorboard = TensorBoardLogger(out, name="tensorboard", version="")
+    fit = resumable_trainer(run, cfg, "val/loss", "min", loggers=(tensorboard,), deterministic="warn")
+    trainer, best, metrics_log = fit.trainer, fit.best, fit.metrics_log
     trainer.fit(model, dm, ckpt_path=last if resume else None)
     model = NIEPretraining.load_from_checkpoint(best.best_model_path)
     metrics = {}

@@ -14,22 +14,12 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 from nie_models.nie import NIEConfig
+from training.trainer import trainer_defaults
 
 
 def _trainer_defaults() -> dict[str, Any]:
-    """Passed to ``lightning.Trainer``: multi-GPU and multi-node training by config alone."""
-    return {
-        "accelerator": "auto",
-        "devices": 1,
-        "num_nodes": 1,
-        "strategy": "auto",  # e.g. ddp
-        "precision": "32-true",
-        "log_every_n_steps": 10,
-        "enable_progress_bar": True,
-        "gradient_clip_val": 1.0,
-        "limit_train_batches": 1.0,
-        "limit_val_batches": 1.0,
-    }
+    """Passed to ``lightning.Trainer`` (training.trainer): multi-GPU and multi-node training by config alone."""
+    return trainer_defaults(gradient_clip_val=1.0)
 
 
 @dataclass

@@ -15,18 +15,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import lightning as L
-from lightning.pytorch.callbacks import ModelCheckpoint
-
 import train_seg.config  # noqa: F401  (registers the schema conf/train_seg.yaml composes)
-from cli import UsageError, hydra_command
+from cli import hydra_command
 from data.atomic import write_text_atomic
 from nie_models.segmenter import save_segmenter
 from train_seg.data import SegmentationData
 from train_seg.module import SegmenterTraining
 from train_seg.report import markdown_table, summarise, write_json
-from training.resume import AtomicCheckpointIO, LogRowsInCheckpoint, MetricsCSV
 from training.run_folder import RunFolder, resumable_run
+from training.trainer import require_splits, resumable_trainer
 
 # the settings that change what is learnt: a run folder resumes only a run made with the same ones
 RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "model", "dice_weight", "shuffle_window")
@@ -38,28 +35,16 @@ def train(cfg: dict) -> dict:
 
 
 def _fit(cfg: dict, run: RunFolder) -> dict:
-    data, manifest, out, last, resume, keep_rows = run.data, run.manifest, run.out, run.last, run.resume, run.keep_rows
+    data, manifest, out, last, resume = run.data, run.manifest, run.out, run.last, run.resume
     dm = SegmentationData(
         data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"], cfg["shuffle_window"]
     )
     dm.setup()
-    for split in ("train", "val"):
-        if not len(dm.datasets[split]):
-            raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. scenes=all)")
+    require_splits(dm.datasets, data, example="scenes=all")
     resolution = manifest["config"]["resolution"]
     model = SegmenterTraining(resolution, cfg["model"], cfg["lr"], cfg["weight_decay"], cfg["dice_weight"])
-    best = ModelCheckpoint(out / "checkpoints", "best", monitor="val/miou", mode="max")
-    # its own callback: Lightning's save_last renews last.ckpt only in epochs that improve on the best
-    latest = ModelCheckpoint(out / "checkpoints", "last", enable_version_counter=False)
-    metrics_log = MetricsCSV(out, keep_rows)
-    trainer = L.Trainer(
-        max_epochs=cfg["max_epochs"],
-        default_root_dir=out,
-        logger=metrics_log,
-        callbacks=[best, latest, LogRowsInCheckpoint(metrics_log)],
-        plugins=[AtomicCheckpointIO()],
-        **cfg["trainer"],
-    )
+    fit = resumable_trainer(run, cfg, "val/miou", "max")
+    trainer, best = fit.trainer, fit.best
     trainer.fit(model, dm, ckpt_path=last if resume else None)
     model = SegmenterTraining.load_from_checkpoint(best.best_model_path)
     record = {"dataset": str(data), "val_miou": float(best.best_model_score)}

@@ -13,23 +13,13 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 
 from nie_models.segmenter import SegmenterConfig
+from training.trainer import trainer_defaults
 
 
 def _trainer_defaults() -> dict[str, Any]:
-    """Passed to ``lightning.Trainer``: time limits, devices and strategies by config alone."""
-    return {
-        "accelerator": "auto",
-        "devices": 1,
-        "num_nodes": 1,
-        "strategy": "auto",
-        "precision": "32-true",
-        "max_time": None,  # e.g. 00:00:10:00 (DD:HH:MM:SS): stop after the epoch's step that passes it
-        "log_every_n_steps": 10,
-        "enable_progress_bar": True,
-        "limit_train_batches": 1.0,
-        "limit_val_batches": 1.0,
-        "limit_test_batches": 1.0,
-    }
+    """Passed to ``lightning.Trainer`` (training.trainer): time limits, devices and strategies by config alone.
+    ``trainer.max_time``: e.g. 00:00:10:00 (DD:HH:MM:SS), stop after the epoch's step that passes it."""
+    return trainer_defaults(max_time=None, limit_test_batches=1.0)
 
 
 @dataclass

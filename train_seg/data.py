@@ -4,47 +4,16 @@ A Parquet row group holds 32 consecutive frames of one episode, and
 ``data.dataset.RowGroupShuffleSampler`` keeps a group's rows together, so a
 batch of 32 is one episode: one scene, the same few objects, and batch norm
 statistics of that scene alone. Trained that way the segmenter learned no
-object category in two epochs. :class:`WindowShuffleSampler` shuffles the rows
-of a window of random row groups together instead; the dataset caches the
+object category in two epochs. Here the sampler shuffles the rows of a window
+of random row groups together instead (``window``); the dataset caches the
 window's groups, so each group is still decoded once per epoch.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from torch.utils.data import DataLoader, Sampler
+from torch.utils.data import DataLoader
 
-from data.dataset import TransitionDataModule, TransitionDataset, batch_loader
-
-
-class WindowShuffleSampler(Sampler[int]):
-    """Row groups in random order, taken ``window`` at a time; the rows of a window shuffled together.
-
-    The order depends on the seed and the epoch only (``set_epoch``, as Lightning calls it),
-    so a resumed run sees the same batches.
-    """
-
-    def __init__(self, dataset: TransitionDataset, window: int, seed: int = 0):
-        self.dataset = dataset
-        self.window = window
-        self.seed = seed
-        self.epoch = 0
-
-    def set_epoch(self, epoch: int) -> None:
-        self.epoch = epoch
-
-    def __len__(self) -> int:
-        return len(self.dataset)
-
-    def __iter__(self):
-        rng = np.random.default_rng([self.seed, self.epoch])
-        groups = self.dataset.index[:, 0] * 1_000_000 + self.dataset.index[:, 1]
-        keys = rng.permutation(np.unique(groups))
-        order = []
-        for start in range(0, len(keys), self.window):
-            rows = np.flatnonzero(np.isin(groups, keys[start : start + self.window]))
-            order += rng.permutation(rows).tolist()
-        return iter(order)
+from data.dataset import RowGroupShuffleSampler, TransitionDataModule, TransitionDataset, batch_loader
 
 
 class SegmentationData(TransitionDataModule):
@@ -61,5 +30,5 @@ class SegmentationData(TransitionDataModule):
 
     def train_dataloader(self) -> DataLoader:
         ds = self.datasets["train"]
-        sampler = WindowShuffleSampler(ds, self.window, self.seed)
+        sampler = RowGroupShuffleSampler(ds, self.seed, window=self.window)
         return batch_loader(ds, self.batch_size, self.num_workers, sampler, persistent_workers=True)
