@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import torch
 from hydra.core.config_store import ConfigStore
@@ -30,6 +30,7 @@ from rl.tasks import GenerationConfig, TaskConfig
 from sim.config import MAX_RESOLUTION, WorldConfig
 
 VECTORS = ("sync", "async")
+T = TypeVar("T")
 AMP = ("none", "bf16")
 
 
@@ -219,17 +220,25 @@ def check_seed(seed: int) -> None:
         raise UsageError(f"seed={seed!r}; must be an integer from 0 to {2**31 - 1}")
 
 
-def as_train_config(cfg) -> TrainConfig:
-    """A TrainConfig from itself, from Hydra's DictConfig, or from its plain dict (a test's, a checkpoint's),
-    checked against the schema on the way (a wrong type or unknown key is one line)."""
-    if isinstance(cfg, TrainConfig):
+def as_config(schema: type[T], cfg, command: str) -> T:
+    """``schema``'s dataclass from itself, from Hydra's DictConfig, or from its plain dict (a test's, a
+    checkpoint's), checked against the schema on the way (a wrong type or unknown key is one line)."""
+    if isinstance(cfg, schema):
         return cfg
     node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
     try:
-        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), node))
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
     except OmegaConfBaseException as err:
         key = f"{err.full_key}: " if getattr(err, "full_key", None) else ""
-        raise UsageError(f"rl.train settings: {key}{str(err).strip().splitlines()[0]}") from None
+        raise UsageError(f"{command} settings: {key}{str(err).strip().splitlines()[0]}") from None
+
+
+def as_train_config(cfg) -> TrainConfig:
+    return as_config(TrainConfig, cfg, "rl.train")
+
+
+def as_eval_config(cfg) -> EvalConfig:
+    return as_config(EvalConfig, cfg, "rl.eval")
 
 
 def check_train_config(cfg: TrainConfig) -> torch.device:

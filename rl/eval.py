@@ -26,7 +26,7 @@ from data.atomic import atomic_path, own_folder, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
 from rl import checkpoint
-from rl.config import check_seed, device_from
+from rl.config import EvalConfig, as_eval_config, check_seed, device_from
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
 from rl.perception import MODES, LearnedMasks
@@ -209,22 +209,23 @@ def trained_runs(folder: Path) -> list[str]:
     return sorted(str(d) for d in folder.iterdir() if any((d / f).exists() for f in checkpoint.FILES))
 
 
-def check_config(cfg: dict) -> None:
+def check_config(cfg: EvalConfig | dict) -> None:
     """Refuse, in one line naming the valid choices, a run that cannot be evaluated."""
-    run = cfg["run"]
+    cfg = as_eval_config(cfg)
+    run = cfg.run
     if not run:
         raise UsageError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
-    if cfg["torch_threads"] is not None and cfg["torch_threads"] < 1:
-        raise UsageError(f"torch_threads={cfg['torch_threads']!r}; must be an integer >= 1, or null")
+    if cfg.torch_threads is not None and cfg.torch_threads < 1:
+        raise UsageError(f"torch_threads={cfg.torch_threads!r}; must be an integer >= 1, or null")
     for key in ("count", "batch"):
-        if cfg[key] < 1:
-            raise UsageError(f"{key}={cfg[key]!r}; must be an integer >= 1 (episodes)")
-    check_seed(cfg["seed"])
-    if cfg["segmentation"] not in MODES:
-        raise UsageError(f"segmentation={cfg['segmentation']!r}; valid: {', '.join(MODES)}")
-    if cfg["segmentation"] == "learned" and not Path(cfg["segmenter"]).exists():
+        if getattr(cfg, key) < 1:
+            raise UsageError(f"{key}={getattr(cfg, key)!r}; must be an integer >= 1 (episodes)")
+    check_seed(cfg.seed)
+    if cfg.segmentation not in MODES:
+        raise UsageError(f"segmentation={cfg.segmentation!r}; valid: {', '.join(MODES)}")
+    if cfg.segmentation == "learned" and not Path(cfg.segmenter).exists():
         raise FileNotFoundError(
-            f"segmenter={cfg['segmenter']}: no such file; train one with `python -m train_seg data=DIR`"
+            f"segmenter={cfg.segmenter}: no such file; train one with `python -m train_seg data=DIR`"
         )
     if run != "random" and not any((Path(run) / f).exists() for f in checkpoint.FILES):
         runs = trained_runs(Path(run).parent)
@@ -232,63 +233,62 @@ def check_config(cfg: dict) -> None:
         raise FileNotFoundError(f"run={run}: no {' or '.join(checkpoint.FILES)} there; valid runs: {valid}")
 
 
-def policy_to_evaluate(cfg: dict, device: torch.device) -> tuple[ActorCritic | RandomPolicy, str, Path, dict]:
+def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> tuple[ActorCritic | RandomPolicy, str, Path, dict]:
     """(policy, task, the run folder to write into, the world it was trained in)."""
-    if cfg["run"] == "random":
-        task = cfg["task"]["name"]
-        policy = RandomPolicy(task, cfg["resolution"], device)
-        return policy, task, Path(cfg["out"] or f"runs/rl/{task}-random"), {}
-    run = Path(cfg["run"])
-    policy, train_cfg = checkpoint.load_policy(checkpoint.policy_file(run, cfg["rung"]), device)
+    if cfg.run == "random":
+        task = cfg.task.name
+        policy = RandomPolicy(task, cfg.resolution, device)
+        return policy, task, Path(cfg.out or f"runs/rl/{task}-random"), {}
+    run = Path(cfg.run)
+    policy, train_cfg = checkpoint.load_policy(checkpoint.policy_file(run, cfg.rung), device)
     return policy, train_cfg["task"]["name"], run, train_cfg["world"]
 
 
-def run_eval(cfg: dict) -> tuple[dict, Path]:
-    """Evaluate as ``cfg`` says; returns the results and the file they were written to."""
+def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
+    """Evaluate as ``cfg`` says (an EvalConfig, or its dict); returns the results and the file they were written to."""
+    cfg = as_eval_config(cfg)
     check_config(cfg)
-    if cfg["torch_threads"]:
-        torch.set_num_threads(cfg["torch_threads"])
-    device = device_from(cfg["device"])
+    if cfg.torch_threads:
+        torch.set_num_threads(cfg.torch_threads)
+    device = device_from(cfg.device)
     policy, task, run, world = policy_to_evaluate(cfg, device)
-    path = cfg["episodes"] or f"episodes/{task}/{cfg['split']}.jsonl"
+    path = cfg.episodes or f"episodes/{task}/{cfg.split}.jsonl"
     episodes = load_episodes(path, task)
     world = world | {"camera": world.get("camera", {}) | {"resolution": policy.config.resolution}}
     needs = zoo.needs(policy.config)
-    n = min(cfg["batch"], cfg["count"], len(episodes))
-    envs = [
-        InteractiveNavEnv(task, episodes, world, cfg["max_episode_steps"], shuffle=False, **needs) for _ in range(n)
-    ]
+    n = min(cfg.batch, cfg.count, len(episodes))
+    envs = [InteractiveNavEnv(task, episodes, world, cfg.max_episode_steps, shuffle=False, **needs) for _ in range(n)]
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
     # one evaluation writing into a folder at a time (its own lock: a run still training may be tested)
-    with own_folder(run, "run" if cfg["run"] != "random" else "out", lock=".eval.lock", clean=False):
+    with own_folder(run, "run" if cfg.run != "random" else "out", lock=".eval.lock", clean=False):
         return _evaluate_into(cfg, policy, envs, run, path, device)
 
 
-def _evaluate_into(cfg: dict, policy, envs: list, run: Path, path, device) -> tuple[dict, Path]:
-    learned = cfg["segmentation"] == "learned"
-    masks = LearnedMasks(cfg["segmenter"], envs[0].world.config.actions.reach_m, device) if learned else None
-    rung = f"_step{cfg['rung']}" if cfg["rung"] is not None else ""  # beside the final policy's files
+def _evaluate_into(cfg: EvalConfig, policy, envs: list, run: Path, path, device) -> tuple[dict, Path]:
+    learned = cfg.segmentation == "learned"
+    masks = LearnedMasks(cfg.segmenter, envs[0].world.config.actions.reach_m, device) if learned else None
+    rung = f"_step{cfg.rung}" if cfg.rung is not None else ""  # beside the final policy's files
     videos = run / (("videos_learned_seg" if learned else "videos") + rung)
     try:
-        result = evaluate(policy, envs, cfg["count"], cfg["videos"], videos, cfg["greedy"], cfg["seed"], masks)
+        result = evaluate(policy, envs, cfg.count, cfg.videos, videos, cfg.greedy, cfg.seed, masks)
     finally:
         for env in envs:
             env.close()
-    result |= {"split": cfg["split"], "episodes_file": str(path), "run": str(run), "batch": len(envs)}
+    result |= {"split": cfg.split, "episodes_file": str(path), "run": str(run), "batch": len(envs)}
     result["platform"] = platform_info()
-    result |= {"segmentation": cfg["segmentation"]} | ({"segmenter": cfg["segmenter"]} if learned else {})
-    if cfg["rung"] is not None:
-        result["rung"] = cfg["rung"]
-    out = run / f"eval_{cfg['split']}{'_learned_seg' if learned else ''}{rung}.json"  # beside the ground-truth one
+    result |= {"segmentation": cfg.segmentation} | ({"segmenter": cfg.segmenter} if learned else {})
+    if cfg.rung is not None:
+        result["rung"] = cfg.rung
+    out = run / f"eval_{cfg.split}{'_learned_seg' if learned else ''}{rung}.json"  # beside the ground-truth one
     write_json_atomic(out, result)  # a killed eval leaves no half file that looks whole
     return result, out
 
 
-def _eval_job(cfg: dict) -> None:
+def _eval_job(cfg: EvalConfig) -> None:
     result, path = run_eval(cfg)
     o = result["overall"]
     print(
-        f"{result['run']} on {cfg['split']} ({o['episodes']} episodes): SR {100 * o['success']:.1f} %, "
+        f"{result['run']} on {cfg.split} ({o['episodes']} episodes): SR {100 * o['success']:.1f} %, "
         f"FDT {o['fdt']:.3f} m, SPL {100 * o['spl']:.1f} %"
     )
     for s, r in result["per_scene"].items():
@@ -296,7 +296,7 @@ def _eval_job(cfg: dict) -> None:
             f"  {s}: SR {100 * r['success']:.1f} %, FDT {r['fdt']:.3f} m, SPL {100 * r['spl']:.1f} % ({r['episodes']})"
         )
     if math.isfinite(o["fdt"]):
-        print(f"wrote {path} and {cfg['videos']} videos in {path.parent / 'videos'}")
+        print(f"wrote {path} and {cfg.videos} videos in {path.parent / 'videos'}")
 
 
 RANDOM_ONLY = ("task", "resolution", "out")  # settings of run=random: a trained run has its own
@@ -315,7 +315,7 @@ def _check_argv(argv: list[str]) -> list[str]:
     return argv
 
 
-main = hydra_command("rl_eval", _eval_job, rewrite_argv=_check_argv)
+main = hydra_command("rl_eval", _eval_job, rewrite_argv=_check_argv, typed=True)
 
 if __name__ == "__main__":
     main()
