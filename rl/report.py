@@ -29,6 +29,7 @@ from rl.ladder import PAPER_10M, markdown_rungs, plot_sample_efficiency, rungs_o
 from rl.plot_style import method_style
 from rl.results import RANDOM
 from rl.tasks import TASKS
+from rl.training_diagnostics import markdown_diagnostics, summarise_diagnostics
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -243,6 +244,8 @@ def suite_summary(folder: Path) -> dict:
     }
     if rungs_of(records):  # a budget ladder: the same at each rung
         summary["rungs"] = summarise_rungs(records)
+    if diagnostics := summarise_diagnostics(records):  # runs that logged their gradients
+        summary["diagnostics"] = diagnostics
     return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}
 
 
@@ -260,6 +263,8 @@ def suite_text(suite: str, summary: dict) -> str:
         text += "\n### The ladder: each rung's test, on the same episodes\n\n" + markdown_rungs(
             summary["rungs"], suite, labels
         )
+    if summary.get("diagnostics"):
+        text += "\n### Training diagnostics\n\n" + markdown_diagnostics(summary["diagnostics"], labels)
     return text
 
 
