@@ -108,9 +108,20 @@ def bf16_instructions() -> str:
 
 def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
     """Milliseconds per PPO update (the paper's 3 epochs, 2 minibatches) on a random 30-step rollout."""
+    policy, roll, ppo = learner_inputs(model, n, PPOConfig())
+    optimizer = torch.optim.Adam(policy.parameters(), lr=ppo.lr, eps=1e-5, fused=True)
+    update(policy, optimizer, roll, ppo, np.random.default_rng(0), amp)  # warm-up: kernels picked, memory taken
+    t = time.perf_counter()
+    for _ in range(repeats):
+        update(policy, optimizer, roll, ppo, np.random.default_rng(0), amp)
+    return (time.perf_counter() - t) / repeats * 1e3
+
+
+def learner_inputs(model: str, n: int, ppo: PPOConfig) -> tuple:
+    """(policy, rollout, ppo): the zoo's ``model`` seeded at 0 and a random 30-step rollout of ``n`` envs,
+    shaped like a real one, with its advantages."""
     torch.manual_seed(0)
     policy = zoo.build(model, "obsnav", RES)
-    ppo = PPOConfig()
     g = torch.Generator().manual_seed(0)
     T = ppo.rollout
     obs = {
@@ -129,12 +140,7 @@ def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
     roll.starts = (torch.rand(T, n, generator=g) < 0.1).float()  # an untrained policy ends one step in ten
     roll.starts[0] = 1.0
     advantages(roll, ppo)
-    optimizer = torch.optim.Adam(policy.parameters(), lr=ppo.lr, eps=1e-5, fused=True)
-    update(policy, optimizer, roll, ppo, np.random.default_rng(0), amp)  # warm-up: kernels picked, memory taken
-    t = time.perf_counter()
-    for _ in range(repeats):
-        update(policy, optimizer, roll, ppo, np.random.default_rng(0), amp)
-    return (time.perf_counter() - t) / repeats * 1e3
+    return policy, roll, ppo
 
 
 def learner_report(n: int) -> None:
