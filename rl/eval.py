@@ -29,6 +29,7 @@ from rl import checkpoint
 from rl.config import EvalConfig, as_eval_config, check_seed, device_from
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
+from rl.metrics import EPISODE_METRICS
 from rl.perception import MODES, LearnedMasks
 from rl.rollout import observe
 from sim.actions import Action
@@ -190,9 +191,7 @@ def evaluate(
 
 def summarise(results: list[dict]) -> dict:
     def mean(rows):
-        names = ("success", "fdt", "spl", "steps", "pushes", "objects_disturbed", "displacement_m")
-        names += ("effort_efficiency", "ins")
-        return {m: float(np.mean([r[m] for r in rows])) for m in names} | {"episodes": len(rows)}
+        return {m: float(np.mean([r[m] for r in rows])) for m in EPISODE_METRICS} | {"episodes": len(rows)}
 
     scenes = sorted({r["scene"] for r in results})
     return {

@@ -23,11 +23,18 @@ Score is the mean of that and path efficiency (our SPL).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.actions import Action
-from sim.world import StepResult, World
+
+if TYPE_CHECKING:  # (the tables' code reads the names below without loading a physics engine)
+    from sim.world import StepResult, World
+
+# what each test episode reports and rl.eval averages, per scene and overall (EpisodeTracker.metrics)
+EFFORT_METRICS = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
+EPISODE_METRICS = ("success", "fdt", "spl", "steps", *EFFORT_METRICS)
 
 SUCCESS_M = 0.2
 DISTURBED_M = 0.01  # an object counts as disturbed when it ends this far from where it started

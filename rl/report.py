@@ -28,6 +28,7 @@ from nie_models import zoo
 from rl.ladder import PAPER_10M, markdown_rungs, plot_sample_efficiency, rungs_of, scripted_reference, summarise_rungs
 from rl.plot_style import method_style
 from rl.results import RANDOM
+from rl.run_log import read_metrics
 from rl.tasks import TASKS
 from rl.training_diagnostics import markdown_diagnostics, summarise_diagnostics
 
@@ -66,11 +67,8 @@ def method_order(methods) -> list[str]:
 
 
 def _read_curve(path: Path):
-    rows = list(csv.DictReader(open(path)))
-    steps = [int(r["global_step"]) for r in rows]
-    sr = [float(r["success"]) if r["success"] not in ("", "nan") else float("nan") for r in rows]
-    spl = [float(r["spl"]) if r["spl"] not in ("", "nan") else float("nan") for r in rows]
-    return steps, sr, spl
+    rows = read_metrics(path, ("global_step", "success", "spl"))
+    return [int(r["global_step"]) for r in rows], [_nan(r["success"]) for r in rows], [_nan(r["spl"]) for r in rows]
 
 
 def plot_curves(curves: dict[str, list[list[dict]]], out: Path, title: str = "") -> None:
@@ -144,11 +142,11 @@ DIAGNOSTIC_PANELS = (  # (title, columns, log scale)
 def plot_diagnostics(metrics_csv: Path, out: Path, title: str = "") -> None:
     """The per-update training diagnostics of one run (rl.train's metrics.csv), a panel each; a
     column the run has no values for (no engine, PPO alone) is left out of its panel."""
-    rows = list(csv.DictReader(open(metrics_csv)))
+    rows = read_metrics(metrics_csv)
     fig, axes = plt.subplots(2, 4, figsize=(16, 6.4))
     for ax, (name, columns, log) in zip(axes.flat, DIAGNOSTIC_PANELS):
         for column in columns:
-            points = [(int(r["global_step"]), float(r[column])) for r in rows if r.get(column) not in (None, "", "nan")]
+            points = [(int(r["global_step"]), r[column]) for r in rows if r[column] is not None]
             if points:
                 ax.plot(*zip(*points), label=column, lw=1, marker="." if len(points) < 30 else None)
         ax.set_title(name, fontsize=9)

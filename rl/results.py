@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from data.atomic import write_json_atomic
+from rl.metrics import EFFORT_METRICS
 
 RANDOM = "random"  # the method name of a suite's untrained uniform policy (rl.suite's random_baseline)
-EFFORT = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
 BOOTSTRAP_REPS = 5000
 # a probability of improvement's resample runs a Mann-Whitney test per scene (scipy): seconds per
 # thousand, so those intervals take fewer resamples than the means'
@@ -193,7 +193,7 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         out[m]["steps_mean"] = None if np.isnan(steps) else steps
         out[m]["per_run_success"] = [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs]
         out[m]["code_versions"] = sorted({r["code_version"] for r in rs})
-        for key in EFFORT:  # None where some records predate the term
+        for key in EFFORT_METRICS:  # None where some records predate the term
             value = float(np.mean([e.get(key, np.nan) for e in episodes]))
             out[m][key] = None if np.isnan(value) else value
     return out

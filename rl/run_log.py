@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -93,6 +94,20 @@ class RunLog:
         self.bar.close()
         self.file.close()
         self.tb.close()
+
+
+def read_metrics(path: Path, columns=METRICS_COLUMNS) -> list[dict[str, float | None]]:
+    """metrics.csv's rows as numbers: ``columns`` of each (an older file's missing ones and blank or
+    non-finite cells are None: no episode had ended yet, or the column was not logged that update)."""
+    with open(path, newline="") as f:
+        return [{k: _number(row.get(k)) for k in columns} for row in csv.DictReader(f)]
+
+
+def _number(cell: str | None) -> float | None:
+    if cell in (None, ""):
+        return None
+    value = float(cell)
+    return value if math.isfinite(value) else None
 
 
 def open_metrics(path: Path, resumed_at: int | None = None):

@@ -25,10 +25,8 @@ machine, give each job one part of the grid with ``only=`` and a Hydra launcher:
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
-import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -38,7 +36,7 @@ from cli import UsageError, code_version, hydra_command, python_m
 from cli.platform_info import platform_info
 from data.atomic import write_json_atomic
 from rl.results import RANDOM
-from rl.run_log import DIAGNOSTICS
+from rl.run_log import DIAGNOSTICS, read_metrics
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
 CURVE_COLUMNS += tuple(DIAGNOSTICS)  # blank (None) in records of runs logged before them
@@ -267,19 +265,11 @@ def _rung(rung: int, step: int, evaluation: dict) -> dict:
 
 
 def read_curve(path: Path) -> list[dict]:
-    rows = list(csv.DictReader(open(path)))
+    """The record's curve: at most MAX_CURVE_ROWS rows of metrics.csv, evenly spaced, the last kept;
+    None where a cell is blank or not finite (records are strict JSON)."""
+    rows = read_metrics(path, CURVE_COLUMNS)
     step = max(1, -(-len(rows) // MAX_CURVE_ROWS))
-    kept = rows[::step] + ([rows[-1]] if rows and (len(rows) - 1) % step else [])
-    return [{k: _finite(r.get(k)) for k in CURVE_COLUMNS} for r in kept]
-
-
-def _finite(cell: str | None) -> float | None:
-    """A metrics.csv cell as a number, None where it is blank or not finite (no episode ended yet):
-    records are strict JSON."""
-    if cell in (None, ""):
-        return None
-    value = float(cell)
-    return value if math.isfinite(value) else None
+    return rows[::step] + ([rows[-1]] if rows and (len(rows) - 1) % step else [])
 
 
 def run_suite(cfg: dict) -> list[Path]:
