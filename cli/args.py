@@ -25,9 +25,11 @@ def key_value_only(argv: list[str], command: str, positional: str | None = None)
     ``-h``/``--help`` prints the module's usage (the first paragraph of its docstring) and exits 0.
     """
     if any(a in ("-h", "--help") for a in argv):
-        module = sys.modules.get(f"{command}.__main__") or sys.modules.get(command)
-        print((module.__doc__ or command).split("\n\n")[0] if module else command)
-        print("settings: key=value (docs/settings.md)")
+        main = sys.modules.get("__main__")  # under python -m, the command's module runs as __main__
+        spec = getattr(main, "__spec__", None)
+        ours = spec is not None and spec.name in (command, f"{command}.__main__") and main.__doc__
+        print(main.__doc__.strip().split("\n\n")[0] if ours else f"python -m {command}")
+        print("settings: key=value, each listed in docs/settings.md")
         sys.exit(0)
     rewritten, changed, i = [], False, 0
     while i < len(argv):

@@ -71,3 +71,12 @@ def test_commands_refuse_the_old_grammar_in_one_line(module, old, new):
     done = run_module(module, *old, timeout=120)
     assert done.returncode == 2
     assert done.stderr == f"error: python -m {module} takes key=value settings only; write: python -m {module} {new}\n"
+
+
+def test_help_prints_the_usage_line_of_the_command():
+    done = run_module("data.validate", "--help", timeout=120)
+    assert done.returncode == 0
+    assert done.stdout.splitlines() == [
+        "``python -m data.validate dataset=DIR``: check a dataset against its manifest.",
+        "settings: key=value, each listed in docs/settings.md",
+    ]
