@@ -259,6 +259,7 @@ def check_train_config(cfg: TrainConfig) -> torch.device:
         raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg.total_steps}")
     if not cfg.checkpoint_every_s > 0:
         raise UsageError(f"checkpoint_every_s={cfg.checkpoint_every_s!r}; must be a number of seconds > 0")
+    cfg.world.validate()  # the camera, actions and physics settings, before anything is written
     device = device_from(cfg.device)
     check_amp(cfg.amp, device)
     return device

@@ -106,7 +106,8 @@ class InteractiveNavEnv(gym.Env):
             raise UsageError(f"episodes of task {sorted(wrong)} given to a {task} env")
         if keypoints and (most := max(len(e.objects) for e in episodes)) > max_objects:
             raise UsageError(f"episodes with {most} objects, beyond max_objects={max_objects}")
-        config = world if isinstance(world, WorldConfig) else world_config_from(world or {})
+        # an instance is checked too (world_config_from checks what it builds): a bad setting fails here
+        config = world.validate() if isinstance(world, WorldConfig) else world_config_from(world or {})
         if resolution is not None:  # a copy: the caller's config stays as it was
             config = replace(config, camera=replace(config.camera, resolution=int(resolution)))
         self.world = World(config)

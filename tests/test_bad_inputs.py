@@ -112,6 +112,7 @@ def test_collect_refuses_out_of_range_cameras_before_making_a_folder(tmp_path, s
         ("resolution=100000", "resolution=100000; must be 40 to 1024"),
         ("seed=-1", "seed=-1; must be an integer from 0 to 2147483647"),
         ("seed=100000000000000000000", "seed=100000000000000000000; must be an integer from 0"),
+        ("world.camera.fov_deg=0", r"camera.fov_deg=0.0; must be in \(0, 180\)"),
     ],
 )
 def test_rl_train_names_a_bad_size_or_seed_before_writing(tmp_path, episodes_file, setting, says):
