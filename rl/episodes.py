@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from cli import UsageError, hydra_command
 from data.atomic import own_folder, write_text_atomic
-from rl.config import check_seed  # (importing it registers the schema conf/episodes.yaml composes)
+from rl.config import EpisodesConfig, check_seed  # (importing it registers the schema conf/episodes.yaml composes)
 from rl.episode_file import write
 from rl.tasks import IN_WAY_CLEARANCE_M, TASKS, EpisodeSpec, GenerationConfig, episode_id, generate_episode
 from sim.config import WorldConfig
@@ -244,28 +244,27 @@ def _why_none(task: str, gen: GenerationConfig) -> str:
     return ""
 
 
-def _episodes_job(c: dict) -> None:
-    task, split = c["task"]["name"], c["split"]
-    count = PAPER_COUNTS.get(split, 100) if c["count"] is None else c["count"]
-    gen = GenerationConfig(**c["generation"])
-    check_seed(c["seed"])
-    out = Path(c["out"])
+def _episodes_job(c: EpisodesConfig) -> None:
+    task, split = c.task.name, c.split
+    count = PAPER_COUNTS.get(split, 100) if c.count is None else c.count
+    check_seed(c.seed)
+    out = Path(c.out)
     check_writable(out)  # before any work: generating for an hour and then failing to write loses it
     with own_folder(out):
         episodes, skipped = generate(
             task,
             split,
-            c["scenes"],
+            c.scenes,
             count,
-            c["seed"],
-            gen,
-            c["resolution"],
-            c["progress"],
-            c["workers"],
+            c.seed,
+            c.generation,
+            c.resolution,
+            c.progress,
+            c.workers,
             progress_path(out, split),
         )
-        meta = {"task": task, "split": split, "scenes": c["scenes"], "seed": c["seed"], "skipped_seeds": skipped}
-        path = write(out, split, episodes, meta | {"generation": asdict(gen)})
+        meta = {"task": task, "split": split, "scenes": c.scenes, "seed": c.seed, "skipped_seeds": skipped}
+        path = write(out, split, episodes, meta | {"generation": asdict(c.generation)})
         progress_path(out, split).unlink(missing_ok=True)
     print(f"wrote {len(episodes)} {task} {split} episodes to {path} ({skipped} seeds gave none)")
 
@@ -279,7 +278,7 @@ def check_writable(out: Path) -> None:
         raise UsageError(f"out={out}: cannot write in {existing}; name a folder you can write in")
 
 
-main = hydra_command("episodes", _episodes_job)
+main = hydra_command("episodes", _episodes_job, typed=True)
 
 if __name__ == "__main__":
     main()
