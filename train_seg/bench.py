@@ -1,6 +1,6 @@
 """Segmenter inference time per frame beside the simulator's step, in one process and one run.
 
-    python -m train_seg.bench [checkpoint=checkpoints/seg/segmenter.pt] [threads=1] [resolutions=[64,224]]
+    python -m train_seg.bench [checkpoint=checkpoints/seg/segmenter.pt] [threads=1] ['resolutions=[64,224]']
 
 For 64 and 224 px: the mean time of one navigation step of the world (render
 included, 10 movable objects, as bench/sim_step.py) and the segmenter's
