@@ -1,6 +1,6 @@
 """RL training throughput at 64 px on this machine, all in one run.
 
-    python bench/rl.py [--steps 960] [--envs 4]
+    python bench/rl.py [--steps 960] [--envs 4[,8,16]]
     python bench/rl.py --learner-only   # only the PPO update, float32 beside amp=bf16
 
 Measures, on the same ObsNav episodes and env settings:
@@ -20,7 +20,11 @@ Measures, on the same ObsNav episodes and env settings:
   the joint NIE, and whether this CPU has bfloat16 instructions. The rollout
   is random but shaped like a real one: episodes start one step in ten and a
   frame sees few objects (what the GRU and the NIE's costs depend on).
-Targets: ours >= 0.6 x env-only (NIE 0.5x, joint NIE 0.4x); ours >= 2 x sb3-contrib for every model.
+- CPU seconds per env step of each (all processes), and from them the most
+  that overlapping the envs' stepping with the learner (double-buffered
+  sampling) could give here: every core busy all the time, cores / CPU per step;
+- with ``--envs 4,8,16``: env-only and our PPO again at each further count.
+Targets (issue 22): ours >= 0.65 x env-only (NIE 0.55x, joint NIE 0.45x); ours >= 2 x sb3-contrib.
 
 The split shows where a training step's time goes: waiting on the envs
 (stepping in their processes) or in the learner (forward passes, update);
@@ -65,7 +69,15 @@ RES = 64
 WORLD = {"camera": {"resolution": RES}}
 
 
-def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> float:
+def cpu_seconds() -> float:
+    """CPU seconds of this process and of its children that have ended (the env workers, once closed)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> tuple[float, float]:
+    """(env steps/s, CPU seconds per env step) of ``n`` env processes under random actions."""
+    cpu = cpu_seconds()
     envs = gym.vector.AsyncVectorEnv(
         [lambda: InteractiveNavEnv("obsnav", episodes, WORLD)] * n,
         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
@@ -79,21 +91,24 @@ def env_only_rate(episodes, n: int, steps: int, with_end: bool) -> float:
         envs.step(rng.integers(0, actions, n))
     rate = (steps // n) * n / (time.perf_counter() - t)
     envs.close()
-    return rate
+    return rate, (cpu_seconds() - cpu) / ((steps // n) * n)
 
 
 def ours_rate(overrides: list[str], episodes_file: Path, out: Path, n: int, steps: int):
-    """Training env steps/s over the PPO updates; seconds per env step waiting on the envs and in the learner."""
+    """Training env steps/s over the PPO updates; seconds per env step waiting on the envs and in the learner;
+    CPU seconds per env step of the whole call, the env processes' included."""
     args = [f"episodes={episodes_file}", f"resolution={RES}", f"num_envs={n}", "vector=async", f"total_steps={steps}"]
     args += [f"out={out}", "checkpoint_every=10000", "checkpoint_every_s=1e9", "resume=false", "progress=false"]
     cfg = OmegaConf.to_container(compose("rl_train", [*args, *overrides]), resolve=True)
+    cpu = cpu_seconds()
     with contextlib.redirect_stdout(io.StringIO()):
         train(cfg)
+    cpu = cpu_seconds() - cpu
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     done = int(rows[-1]["global_step"])
     env_s = sum(float(r["env_s"]) for r in rows)
     learner_s = sum(float(r["learner_s"]) for r in rows)
-    return done / (env_s + learner_s), env_s / done, learner_s / done
+    return done / (env_s + learner_s), env_s / done, learner_s / done, cpu / done
 
 
 def bf16_instructions() -> str:
@@ -202,13 +217,15 @@ def sb3_rate(episodes, n: int, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=960)
-    parser.add_argument("--envs", type=int, default=4)
+    parser.add_argument("--envs", default="4", help="env counts, e.g. 4,8,16: the full table at the first")
     parser.add_argument("--learner-only", action="store_true", help="only the PPO update, float32 beside bf16")
     args = parser.parse_args()
+    counts = [int(c) for c in str(args.envs).split(",")]
     torch.set_num_threads(2)
     if args.learner_only:
-        learner_report(args.envs)
+        learner_report(counts[0])
         return
+    n = counts[0]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         episodes, _ = generate("obsnav", "train", "kitchens", 12, 0, GenerationConfig(), RES, progress=False)
@@ -216,8 +233,7 @@ def main() -> None:
         from train_nie.module import NIEPretraining
 
         torch.save(NIEPretraining(RES).export(), tmp / "nie.pt")
-        env = env_only_rate(episodes, args.envs, args.steps, with_end=True)
-        env_no_end = env_only_rate(episodes, args.envs, args.steps, with_end=False)
+        (env, env_cpu), (env_no_end, _) = (env_only_rate(episodes, n, args.steps, e) for e in (True, False))
         runs = {
             "ours PPO (rgbd)": ([], "ppo"),
             "ours NIE (+nie=pretrained)": (["+nie=pretrained", f"nie.checkpoint={tmp / 'nie.pt'}"], "nie"),
@@ -225,16 +241,23 @@ def main() -> None:
             "ours PPO (rgbd), amp=bf16": (["amp=bf16"], "ppo-bf16"),
         }
         ours = {
-            name: ours_rate(overrides, tmp / "episodes" / "train.jsonl", tmp / sub, args.envs, args.steps)
+            name: ours_rate(overrides, tmp / "episodes" / "train.jsonl", tmp / sub, n, args.steps)
             for name, (overrides, sub) in runs.items()
         }
-        sb3 = sb3_rate(episodes, args.envs, args.steps)
-    print(f"{args.envs} envs, {RES} px, {args.steps} steps each, torch threads {torch.get_num_threads()}")
+        sweep = {  # PPO beside env-only at the other env counts
+            c: (
+                env_only_rate(episodes, c, args.steps, True),
+                ours_rate([], tmp / "episodes" / "train.jsonl", tmp / f"ppo{c}", c, args.steps),
+            )
+            for c in counts[1:]
+        }
+        sb3 = sb3_rate(episodes, n, args.steps)
+    cores = min(n, os.cpu_count() or 1)
+    print(f"{n} envs, {RES} px, {args.steps} steps each, torch threads {torch.get_num_threads()}, {cores} cores used")
     print(f"env-only, uniform over {len(Action)} actions  {env:7.1f} steps/s  (the untrained policies' workload)")
     print(f"env-only, no End (long episodes)   {env_no_end:7.1f} steps/s")
     # CPU time one reset adds, from the two rates: one step in ten ends an episode under uniform
     # actions, and the envs' processes share min(envs, cores) cores
-    cores = min(args.envs, os.cpu_count() or 1)
     reset_ms = (1 / env - 1 / env_no_end) * cores * len(Action) * 1e3
     print(f"with End / without End             {env / env_no_end:7.2f}  (a reset: about {reset_ms:.1f} ms of CPU)")
     # scene builds stay fresh (a reused scene changes Bullet's results: bench/reset.py): what they cost
@@ -244,12 +267,26 @@ def main() -> None:
         share = reset_ms / (reset_ms + length * step_ms)
         print(f"resets' share of env time at {length:2d}-step episodes: {100 * share:4.1f} %")
     print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
-    for name, (rate, env_s, learner_s) in ours.items():
+    for name, (rate, env_s, learner_s, _) in ours.items():
         print(
             f"{name:34s} {rate:7.1f} steps/s  {rate / env:.2f} x env-only  {rate / sb3:.2f} x sb3  "
             f"| per step: envs {env_s * 1e3:.2f} ms, learner {learner_s * 1e3:.2f} ms"
         )
-    learner_report(args.envs)
+    # The most that overlapping the envs with the learner (double-buffered sampling) could give: every
+    # core busy all the time, so steps/s = cores / CPU per step. Both CPU figures include start-up.
+    print(f"CPU per env step (all processes; start-up included): env-only {env_cpu * 1e3:.2f} ms")
+    for name, (rate, _, _, cpu) in ours.items():
+        ceiling = cores / cpu
+        print(
+            f"  {name:32s} {cpu * 1e3:6.2f} ms: with envs and learner perfectly overlapped on {cores} cores, "
+            f"at most {ceiling:6.1f} steps/s = {ceiling / env:.2f} x env-only ({ceiling / rate:.2f} x now)"
+        )
+    for c, ((env_c, _), (rate, env_s, learner_s, _)) in sweep.items():
+        print(
+            f"{c:2d} envs: env-only {env_c:7.1f} steps/s, ours PPO {rate:7.1f} steps/s = {rate / env_c:.2f} x env-only"
+            f" | per step: envs {env_s * 1e3:.2f} ms, learner {learner_s * 1e3:.2f} ms"
+        )
+    learner_report(n)
 
 
 if __name__ == "__main__":

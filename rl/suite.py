@@ -196,13 +196,22 @@ def run_one(cfg: dict, method: str, seed: int) -> Path:
     if cfg["dry_run"]:
         print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args is not None))
         return record
-    started = time.time()
-    if train is not None:
-        python_m(train, folder / "suite.log")
-    for evaluate in evaluations:
-        python_m(evaluate, folder / "suite.log")
-    write_json_atomic(record, make_record(cfg, method, seed, folder, time.time() - started))
+    started, phases = time.time(), {}
+    for args in ([train] if train is not None else []) + evaluations:
+        began = time.perf_counter()
+        python_m(args, folder / "suite.log")
+        phases[phase_name(args)] = round(time.perf_counter() - began, 1)
+    write_json_atomic(record, make_record(cfg, method, seed, folder, time.time() - started) | {"phases_s": phases})
     return record
+
+
+def phase_name(args: list[str]) -> str:
+    """The record's name for one command of a run: train, eval, eval_learned_seg or eval_step<rung>."""
+    if args[0] == "rl.train":
+        return "train"
+    rung = next((a.split("=", 1)[1] for a in args if a.startswith("rung=")), None)
+    learned = any(a == "segmentation=learned" for a in args)
+    return "eval" + ("_learned_seg" if learned else "") + (f"_step{rung}" if rung else "")
 
 
 def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float) -> dict:

@@ -9,7 +9,7 @@ from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
 from cli import UsageError, compose
-from rl.suite import plan, prepare, record_path, run_suite
+from rl.suite import phase_name, plan, prepare, record_path, run_suite
 
 RES = 40
 
@@ -61,9 +61,16 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
     assert data["platform"]["torch"] == torch.__version__ and data["platform"]["cpu"]  # where it was made
     assert data["platform"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     assert data["curve"][-1]["grad_norm"] > 0  # the diagnostics travel with the curve
+    assert set(data["phases_s"]) == {"train", "eval"} and sum(data["phases_s"].values()) <= data["seconds"] + 0.2
     stamp = record.stat().st_mtime_ns
     run_suite(cfg)  # finished: skipped, the record untouched
     assert record.stat().st_mtime_ns == stamp and "1 recorded, 0 to run" in capsys.readouterr().out
+
+
+def test_each_command_of_a_run_is_timed_under_its_own_name():
+    assert phase_name(["rl.train", "seed=0"]) == "train" and phase_name(["rl.eval", "run=r", "seed=0"]) == "eval"
+    assert phase_name(["rl.eval", "run=r", "rung=30000"]) == "eval_step30000"
+    assert phase_name(["rl.eval", "run=r", "segmentation=learned", "rung=5"]) == "eval_learned_seg_step5"
 
 
 def test_the_random_baseline_is_tested_untrained_on_the_same_episodes(tmp_path, episodes_file):
@@ -147,6 +154,7 @@ def test_learned_seg_methods_are_tested_twice_and_their_records_hold_both(tmp_pa
     assert data["test_learned_seg"]["segmenter"] == cfg["suite"]["segmenter"]
     ground_truth, learned = data["episodes"], data["episodes_learned_seg"]
     assert [e["episode_id"] for e in learned] == [e["episode_id"] for e in ground_truth]  # the same episodes
+    assert set(data["phases_s"]) == {"train", "eval", "eval_learned_seg"}  # each command timed
     cfg["suite"]["learned_seg"] = ["rgbd_s", "nie"]
     with pytest.raises(ValueError, match=r"learned_seg names \['nie'\], not methods"):
         run_suite(cfg)
