@@ -1,12 +1,14 @@
-"""Batched evaluation against one episode at a time: episodes/s for N = 1 and N = 8, in one run.
+"""Batched evaluation against one episode at a time: episodes/s for N = 1, N = 8 and N = 8 in 2 processes.
 
     python bench/eval_batch.py [EPISODES] [--count 48] [--run DIR] [--threads 1]
 
 On the same episodes (default: ``episodes/obsnav_small/test.jsonl`` if it exists, else 24 ObsNav test
 episodes of the test bedrooms generated here) and the same policy (``--run``'s, else an untrained
-PPO network at 64 px, whose long episodes are the worst case), ``rl.eval.evaluate`` runs with 1 and
-with 8 episodes in flight. Prints episodes/s and env steps/s of each, their ratio, and how many
-episodes ended differently (each draws from its own generator, so none should). Target: >= 3x.
+PPO network at 64 px, whose long episodes are the worst case), ``rl.eval.evaluate_job`` runs with 1
+and with 8 episodes in flight, and with 8 in flight in each of 2 worker processes (``rl.eval
+workers=2``; their start-up is counted). Prints episodes/s and env steps/s of each, the ratio to
+N = 1, and how many episodes ended differently (each draws from its own generator, so none should).
+Target: >= 3x.
 """
 
 from __future__ import annotations
@@ -22,10 +24,9 @@ import torch  # noqa: E402
 
 from nie_models import zoo  # noqa: E402
 from rl import checkpoint  # noqa: E402
-from rl.env import InteractiveNavEnv  # noqa: E402
 from rl.episode_file import load_episodes  # noqa: E402
 from rl.episodes import generate  # noqa: E402
-from rl.eval import evaluate  # noqa: E402
+from rl.eval import EvalJob, evaluate_job  # noqa: E402
 from rl.tasks import GenerationConfig  # noqa: E402
 
 RES = 64
@@ -38,20 +39,12 @@ def episodes_for(path: str | None, count: int) -> list:
     return generate("obsnav", "test", "bedrooms", min(count, 24), 0, gen, RES, progress=False, workers=2)[0]
 
 
-def timed(policy, episodes: list, batch: int, max_steps: int) -> tuple[float, dict]:
-    needs = zoo.needs(policy.config)
-    envs = [
-        InteractiveNavEnv(
-            "obsnav", episodes, {}, max_steps, shuffle=False, resolution=policy.config.resolution, **needs
-        )
-        for _ in range(batch)
-    ]
-    start = time.perf_counter()
-    result = evaluate(policy, envs, len(episodes), seed=0)
-    seconds = time.perf_counter() - start
-    for env in envs:
-        env.close()
-    return seconds, result
+def timed(policy, episodes: list, batch: int, max_steps: int, workers: int, threads: int) -> tuple[float, dict]:
+    world = {"camera": {"resolution": policy.config.resolution}}
+    job = EvalJob(policy, "obsnav", episodes, world, max_steps, batch)
+    start = time.perf_counter()  # worker processes' start-up included
+    result = evaluate_job(job, len(episodes), workers, threads)
+    return time.perf_counter() - start, result
 
 
 def main() -> None:
@@ -70,18 +63,19 @@ def main() -> None:
         torch.manual_seed(0)
         policy = zoo.build("rgbd", "obsnav", RES).eval()
     rates, outcomes = {}, {}
-    for batch in (1, 8):
-        seconds, result = timed(policy, episodes, batch, args.max_steps)
+    for name, batch, workers in (("N=1", 1, 1), ("N=8", 8, 1), ("N=8 x 2 workers", 8, 2)):
+        seconds, result = timed(policy, episodes, batch, args.max_steps, workers, args.threads)
         steps = sum(e["steps"] for e in result["episodes"])
-        rates[batch] = (len(episodes) / seconds, steps / seconds, seconds)
-        outcomes[batch] = [(e["success"], e["steps"], e["fdt"]) for e in result["episodes"]]
-    differ = sum(a != b for a, b in zip(outcomes[1], outcomes[8]))
+        rates[name] = (len(episodes) / seconds, steps / seconds, seconds)
+        outcomes[name] = [(e["success"], e["steps"], e["fdt"]) for e in result["episodes"]]
     who = args.run or "untrained"
     print(f"{len(episodes)} ObsNav episodes, {RES} px, torch threads {args.threads}, policy {who}")
-    for batch, (eps, sps, seconds) in rates.items():
-        print(f"  N={batch}: {eps:.2f} episodes/s, {sps:.0f} env steps/s ({seconds:.1f} s)")
-    ratio = rates[8][0] / rates[1][0]
-    print(f"  N=8 / N=1: {ratio:.2f}x episodes/s (target >= 3x); episodes ending differently: {differ}")
+    for name, (eps, sps, seconds) in rates.items():
+        differ = sum(a != b for a, b in zip(outcomes["N=1"], outcomes[name]))
+        print(
+            f"  {name:16s} {eps:6.2f} episodes/s, {sps:5.0f} env steps/s ({seconds:5.1f} s), "
+            f"{eps / rates['N=1'][0]:.2f}x N=1 (target >= 3x); episodes ending differently from N=1: {differ}"
+        )
 
 
 if __name__ == "__main__":

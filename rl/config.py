@@ -97,6 +97,7 @@ class EvalConfig:
     episodes: str | None = None  # default episodes/<task>/<split>.jsonl
     count: int = 100  # at most this many episodes (in file order)
     batch: int = 8  # episodes in flight, one policy forward for all (outcomes do not depend on it)
+    workers: int = 1  # processes sharing the episodes, each with its batch (outcomes do not depend on it)
     videos: int = 3  # mp4s of the first episodes: agent view beside the top-down trajectory
     greedy: bool = False  # true: argmax actions; false: sample (seeded)
     rung: int | None = None  # test the policy rl.train kept at this many env steps (eval_at), not the final one

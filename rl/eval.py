@@ -4,7 +4,8 @@ Runs the policy (``policy.pt``, or ``checkpoint.pt`` while the run is still
 training: one format, rl.checkpoint) on the split's episodes (test by
 default, never val in its place), ``batch`` episodes in flight with one
 forward for all of them (each episode's action draws from its own generator,
-so its outcome does not depend on its batch), on ``device``, and writes ``DIR/eval_<split>.json`` (overall and per
+so its outcome does not depend on its batch), in ``workers`` processes
+(each runs every workers-th episode; outcomes do not depend on it either), on ``device``, and writes ``DIR/eval_<split>.json`` (overall and per
 scene) and ``DIR/videos/<episode>.mp4`` (H.264) for the first few: the agent's view
 beside a top-down map with its trajectory, the target and the objects.
 """
@@ -12,6 +13,9 @@ beside a top-down map with its trajectory, the target and the objects.
 from __future__ import annotations
 
 import math
+import multiprocessing
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -115,7 +119,6 @@ def episode_generator(seed: int, index: int, device: torch.device) -> torch.Gene
     return torch.Generator(device=device).manual_seed(entropy)
 
 
-@torch.no_grad()
 def evaluate(
     policy: ActorCritic | RandomPolicy,
     envs: list[InteractiveNavEnv],
@@ -134,13 +137,30 @@ def evaluate(
     does not depend on which episodes share its batch, up to the float rounding of another batch shape.
     ``masks``: the learned segmenter that replaces the simulator's masks in what the policy sees.
     """
+    total = range(min(count, len(envs[0].episodes)))
+    results = run_episodes(policy, envs, total, videos, video_dir, greedy, seed, masks)
+    return summarise([results[k] for k in total])
+
+
+@torch.no_grad()
+def run_episodes(
+    policy: ActorCritic | RandomPolicy,
+    envs: list[InteractiveNavEnv],
+    indices: Iterable[int],
+    videos: int = 0,
+    video_dir: Path | None = None,
+    greedy: bool = False,
+    seed: int = 0,
+    masks: LearnedMasks | None = None,
+) -> dict[int, dict]:
+    """The episodes ``indices`` of the envs' list, ``len(envs)`` in flight (as :func:`evaluate`);
+    returns each one's metrics by its index. Videos of those with an index below ``videos``."""
     device = policy.initial_state(1).device
-    total = min(count, len(envs[0].episodes))
-    results: list[dict | None] = [None] * total
+    results: dict[int, dict] = {}
     slots: list[_Episode | None] = [None] * len(envs)
     state = policy.initial_state(len(envs))
     starts = torch.ones(len(envs), device=device)
-    queue = iter(range(total))
+    queue = iter(indices)
 
     def start(i: int) -> None:
         k = next(queue, None)
@@ -186,7 +206,59 @@ def evaluate(
                     slot.frames.append(_frame(envs[i], slot.obs, slot.trail, f"{slot.caption()}: {outcome}"))
                     _write_video(video_dir / f"{envs[i].spec_now.episode_id}.mp4", slot.frames)
                 start(i)
-    return summarise(results)
+    return results
+
+
+@dataclass
+class EvalJob:
+    """What the evaluation of a list of episodes needs, picklable: a worker process builds its own envs
+    (and learned masks) from it and runs its share of the episodes."""
+
+    policy: ActorCritic | RandomPolicy
+    task: str
+    episodes: list
+    world: dict
+    max_episode_steps: int
+    batch: int  # episodes in flight in each process
+    videos: int = 0
+    video_dir: Path | None = None
+    greedy: bool = False
+    seed: int = 0
+    segmenter: str | None = None  # the learned masks' checkpoint (segmentation=learned), else the simulator's
+
+
+def run_job(job: EvalJob, indices: list[int]) -> dict[int, dict]:
+    """Episodes ``indices`` of ``job``, in this process; each one's metrics by its index."""
+    needs = zoo.needs(job.policy.config)
+    n = max(1, min(job.batch, len(indices)))
+    envs = [
+        InteractiveNavEnv(job.task, job.episodes, job.world, job.max_episode_steps, shuffle=False, **needs)
+        for _ in range(n)
+    ]
+    try:
+        device = job.policy.initial_state(1).device
+        masks = LearnedMasks(job.segmenter, envs[0].world.config.actions.reach_m, device) if job.segmenter else None
+        return run_episodes(job.policy, envs, indices, job.videos, job.video_dir, job.greedy, job.seed, masks)
+    finally:
+        for env in envs:
+            env.close()
+
+
+def evaluate_job(job: EvalJob, count: int, workers: int = 1, threads: int = 1) -> dict:
+    """The first ``count`` episodes of ``job`` in ``workers`` processes (1: this one), as :func:`evaluate`
+    returns them. Worker w runs the episodes w, w + workers, ...; since an episode's outcome depends on
+    its seed and index only, the results equal one process's."""
+    total = min(count, len(job.episodes))
+    if workers == 1:
+        results = run_job(job, list(range(total)))
+    else:  # spawned, not forked: torch's thread pools do not survive a fork
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            workers, mp_context=context, initializer=torch.set_num_threads, initargs=(threads,)
+        ) as pool:
+            shares = [list(range(w, total, workers)) for w in range(workers)]
+            results = {k: r for part in pool.map(run_job, [job] * workers, shares) for k, r in part.items()}
+    return summarise([results[k] for k in range(total)])
 
 
 def summarise(results: list[dict]) -> dict:
@@ -219,6 +291,10 @@ def check_config(cfg: EvalConfig | dict) -> None:
     for key in ("count", "batch"):
         if getattr(cfg, key) < 1:
             raise UsageError(f"{key}={getattr(cfg, key)!r}; must be an integer >= 1 (episodes)")
+    if cfg.workers < 1:
+        raise UsageError(f"workers={cfg.workers!r}; must be an integer >= 1 (processes)")
+    if cfg.workers > 1 and cfg.device != "cpu":
+        raise UsageError(f"workers={cfg.workers} is for device=cpu; on {cfg.device} one process batches the episodes")
     check_seed(cfg.seed)
     if cfg.segmentation not in MODES:
         raise UsageError(f"segmentation={cfg.segmentation!r}; valid: {', '.join(MODES)}")
@@ -254,26 +330,25 @@ def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
     path = cfg.episodes or f"episodes/{task}/{cfg.split}.jsonl"
     episodes = load_episodes(path, task)
     world = world | {"camera": world.get("camera", {}) | {"resolution": policy.config.resolution}}
-    needs = zoo.needs(policy.config)
-    n = min(cfg.batch, cfg.count, len(episodes))
-    envs = [InteractiveNavEnv(task, episodes, world, cfg.max_episode_steps, shuffle=False, **needs) for _ in range(n)]
+    learned = cfg.segmentation == "learned"
+    job = EvalJob(policy, task, episodes, world, cfg.max_episode_steps, cfg.batch, cfg.videos, None, cfg.greedy)
+    job.seed, job.segmenter = cfg.seed, cfg.segmenter if learned else None
+    # a world setting the env refuses is refused here, before anything is written
+    InteractiveNavEnv(task, episodes, world, cfg.max_episode_steps, shuffle=False, **zoo.needs(policy.config)).close()
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
     # one evaluation writing into a folder at a time (its own lock: a run still training may be tested)
     with own_folder(run, "run" if cfg.run != "random" else "out", lock=".eval.lock", clean=False):
-        return _evaluate_into(cfg, policy, envs, run, path, device)
+        return _evaluate_into(cfg, job, run, path)
 
 
-def _evaluate_into(cfg: EvalConfig, policy, envs: list, run: Path, path, device) -> tuple[dict, Path]:
+def _evaluate_into(cfg: EvalConfig, job: EvalJob, run: Path, path) -> tuple[dict, Path]:
     learned = cfg.segmentation == "learned"
-    masks = LearnedMasks(cfg.segmenter, envs[0].world.config.actions.reach_m, device) if learned else None
     rung = f"_step{cfg.rung}" if cfg.rung is not None else ""  # beside the final policy's files
-    videos = run / (("videos_learned_seg" if learned else "videos") + rung)
-    try:
-        result = evaluate(policy, envs, cfg.count, cfg.videos, videos, cfg.greedy, cfg.seed, masks)
-    finally:
-        for env in envs:
-            env.close()
-    result |= {"split": cfg.split, "episodes_file": str(path), "run": str(run), "batch": len(envs)}
+    job.video_dir = run / (("videos_learned_seg" if learned else "videos") + rung)
+    workers = min(cfg.workers, cfg.count, len(job.episodes))
+    result = evaluate_job(job, cfg.count, workers, cfg.torch_threads or 1)
+    batch = min(cfg.batch, -(-min(cfg.count, len(job.episodes)) // workers))
+    result |= {"split": cfg.split, "episodes_file": str(path), "run": str(run), "batch": batch, "workers": workers}
     result["platform"] = platform_info()
     result |= {"segmentation": cfg.segmentation} | ({"segmenter": cfg.segmenter} if learned else {})
     if cfg.rung is not None:

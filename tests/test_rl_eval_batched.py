@@ -4,6 +4,7 @@ Each episode draws its actions from its own generator, seeded by (seed, episode 
 batch-mates do not change its draws; only the float rounding of another batch shape could, and on
 these episodes it flips none."""
 
+import json
 from dataclasses import replace
 
 import pytest
@@ -13,7 +14,7 @@ from conftest import RL_RES, constant_segmenter
 from nie_models import zoo
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
-from rl.eval import RandomPolicy, episode_generator, evaluate
+from rl.eval import EvalJob, RandomPolicy, episode_generator, evaluate, evaluate_job
 from rl.perception import LearnedMasks
 from sim.catalog import CATEGORIES
 
@@ -72,6 +73,35 @@ def test_videos_come_out_for_the_first_episodes(episodes_file, policy, tmp_path)
     episodes = many_episodes(episodes_file, 6)
     outcomes(policy, episodes, 4, videos=2, video_dir=tmp_path)
     assert sorted(p.stem for p in tmp_path.glob("*.mp4")) == sorted(e.episode_id for e in episodes[:2])
+
+
+def test_episodes_shared_by_two_worker_processes_end_as_in_one(episodes_file, policy, tmp_path):
+    episodes = many_episodes(episodes_file, 10)
+    job = EvalJob(policy, "objplace", episodes, {"camera": {"resolution": RL_RES}}, 12, batch=3, seed=3)
+    job.videos, job.video_dir = 3, tmp_path  # the first three episodes, whichever worker runs them
+    two = evaluate_job(job, len(episodes), workers=2)
+    assert [tuple(e[k] for k in OUTCOME) + (e["episode_id"],) for e in two["episodes"]] == outcomes(policy, episodes, 1)
+    assert sorted(p.stem for p in tmp_path.glob("*.mp4")) == sorted(e.episode_id for e in episodes[:3])
+
+
+def test_rl_eval_with_workers_records_them_and_the_same_episodes(episodes_file, tmp_path):
+    from omegaconf import OmegaConf
+
+    from cli import compose
+    from rl.eval import check_config, run_eval
+
+    def config(*settings):
+        base = ["run=random", "task=objplace", f"resolution={RL_RES}", f"episodes={episodes_file}", "count=4"]
+        return OmegaConf.to_container(compose("rl_eval", [*base, "max_episode_steps=12", "videos=0", *settings]))
+
+    one, _ = run_eval(config(f"out={tmp_path / 'one'}"))
+    two, path = run_eval(config(f"out={tmp_path / 'two'}", "workers=2", "batch=8"))
+    assert two["episodes"] == one["episodes"] and (two["workers"], two["batch"], one["workers"]) == (2, 1, 1)
+    assert json.loads(path.read_text())["workers"] == 2
+    with pytest.raises(ValueError, match=r"workers=0; must be an integer >= 1 \(processes\)"):
+        check_config(config("workers=0"))
+    with pytest.raises(ValueError, match="workers=2 is for device=cpu; on cuda one process batches the episodes"):
+        check_config(config("workers=2", "device=cuda"))
 
 
 def test_an_episodes_generator_depends_on_seed_and_index_only():
