@@ -4,10 +4,11 @@ Runs the policy (``policy.pt``, or ``checkpoint.pt`` while the run is still
 training: one format, rl.checkpoint) on the split's episodes (test by
 default, never val in its place), ``batch`` episodes in flight with one
 forward for all of them (each episode's action draws from its own generator,
-so its outcome does not depend on its batch), in ``workers`` processes
-(each runs every workers-th episode; outcomes do not depend on it either), on ``device``, and writes ``DIR/eval_<split>.json`` (overall and per
-scene) and ``DIR/videos/<episode>.mp4`` (H.264) for the first few: the agent's view
-beside a top-down map with its trajectory, the target and the objects.
+so its outcome does not depend on its batch), in ``workers`` processes (each
+runs every workers-th episode; outcomes do not depend on it either), on
+``device``, and writes ``DIR/eval_<split>.json`` (overall and per scene) and
+``DIR/videos/<episode>.mp4`` (H.264) for the first few: the agent's view beside
+a top-down map with its trajectory, the target and the objects.
 """
 
 from __future__ import annotations

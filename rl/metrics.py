@@ -106,6 +106,8 @@ class EpisodeTracker:
         if terminated and self.euclidean_to_target() <= SUCCESS_M:
             self.success = True
             reward += self.rewards["success"]
+        elif terminated:
+            reward += self.rewards.get("failed_end", 0.0)  # absent from configs made before the term
         return reward, terminated, info
 
     def _disturbance(self) -> dict:

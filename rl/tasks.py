@@ -46,6 +46,8 @@ class Rewards:
     success: float = MISSING  # End within 0.2 m of the target
     opened: float = MISSING  # ObsNav: a push that opens a path to the target
     closed: float = MISSING  # ObsNav: a push that closes it
+    # a default, not MISSING: the configs of runs made before this term lack it
+    failed_end: float = 0.0  # End away from the target (it ends the episode all the same); the paper: 0
 
 
 @dataclass
@@ -59,7 +61,7 @@ class TaskConfig:
 
 def task_rewards(task: str) -> dict[str, float]:
     """The reward terms conf/task/<task>.yaml gives (for envs made outside a Hydra command)."""
-    return config_group("task")[task]["rewards"]
+    return asdict(Rewards(**config_group("task")[task]["rewards"]))  # the defaults of terms it leaves out
 
 
 @dataclass(frozen=True)

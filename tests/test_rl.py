@@ -158,6 +158,22 @@ def test_objplace_targets_of_a_given_push_are_reached_by_that_push(sim):
         GenerationConfig(target_push_actions=["MoveAhead"])
 
 
+def test_a_failed_end_costs_what_task_rewards_failed_end_says_and_nothing_by_default(obsnav_episodes):
+    from rl.tasks import task_rewards
+
+    assert task_rewards("obsnav")["failed_end"] == 0.0 == task_rewards("objplace")["failed_end"]  # the paper's
+    ends = {}
+    for cost in (0.0, -1.0):
+        env = InteractiveNavEnv("obsnav", obsnav_episodes, WORLD, shuffle=False)
+        env.rewards["failed_end"] = cost
+        env.reset(options={"episode": 0})
+        _, reward, terminated, _, info = env.step(Action.End)  # at the start: metres from the target
+        assert terminated and info["metrics"]["success"] == 0.0
+        ends[cost] = reward
+        env.close()
+    assert ends[0.0] == pytest.approx(task_rewards("obsnav")["step"]) and ends[-1.0] == pytest.approx(ends[0.0] - 1)
+
+
 def test_env_checker_passes(obsnav_episodes, objplace_episodes):
     check_env(
         InteractiveNavEnv("obsnav", obsnav_episodes, WORLD, segmentation=True, keypoints=True), skip_render_check=True
