@@ -32,8 +32,10 @@ demo: $(STAMP)  ## the whole pipeline on small settings, then a trained agent at
 	$(BIN)/python -m rl.eval run=zoo/obsnav_ppo_300k episodes=episodes/demo_bedrooms/test.jsonl count=20 \
 		max_episode_steps=100 videos=3
 
-test: $(STAMP)  ## the test suite (the slow tests left out)
-	$(BIN)/python -m pytest -q
+TEST_WORKERS ?= 2  # pytest-xdist processes: these machines have 2 cores (0: one process)
+
+test: $(STAMP)  ## the test suite (the slow tests left out), in TEST_WORKERS processes
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 test-slow: $(STAMP)  ## only the slow tests: the committed suites' statistics recomputed from their records
 	$(BIN)/python -m pytest -q -m slow
