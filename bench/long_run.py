@@ -38,7 +38,8 @@ def split(record: dict, metrics: Path) -> dict:
     steps = int(rows[-1]["global_step"]) if rows else 0
     out = {"total": record["seconds"], "train": phases.get("train", 0.0), "env": env, "learner": learner}
     out["train_other"] = out["train"] - env - learner  # negative: the updates span more than this invocation
-    out["evaluations"] = {k: v for k, v in phases.items() if k.startswith("eval")}
+    evaluations = sorted((k for k in phases if k.startswith("eval")), key=lambda k: (len(k), k))  # step order
+    out["evaluations"] = {k: phases[k] for k in evaluations}
     out["eval"] = sum(out["evaluations"].values())
     out["steps"], out["resumed"] = steps, out["train_other"] < 0
     return out
