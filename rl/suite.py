@@ -236,7 +236,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "seed": seed,
         "task": cfg["suite"]["task"],
         "code_version": code_version(),
-        "platform": platform_info(),
+        "platform": platform_info() | run_threads(policy["config"]),
         "seconds": round(seconds, 1),
         "episodes_sha256": episodes_sha256(cfg["suite"]),
         "config": policy["config"],
@@ -246,6 +246,11 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         **learned,
         **rung_results(cfg, method, folder),
     }
+
+
+def run_threads(config: dict) -> dict:
+    """The torch threads the run itself used, where its config set them (this process may use others)."""
+    return {"torch_threads": config["torch_threads"]} if config.get("torch_threads") else {}
 
 
 def rung_results(cfg: dict, method: str, folder: Path) -> dict:

@@ -60,6 +60,7 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
 
     assert data["platform"]["torch"] == torch.__version__ and data["platform"]["cpu"]  # where it was made
     assert data["platform"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert data["platform"]["torch_threads"] == 1 == data["config"]["torch_threads"]  # the run's, not the suite's
     assert data["curve"][-1]["grad_norm"] > 0  # the diagnostics travel with the curve
     assert set(data["phases_s"]) == {"train", "eval"} and sum(data["phases_s"].values()) <= data["seconds"] + 0.2
     stamp = record.stat().st_mtime_ns
