@@ -21,10 +21,14 @@ plots. A resumed run's record times its last invocation only: the split says so.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
+
+# Run as a script, this file's folder comes first on sys.path and bench/rl.py would shadow the `rl` package
+sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+from rl.run_log import read_metrics  # noqa: E402
 
 
 def split(record: dict, metrics: Path) -> dict:
@@ -32,9 +36,9 @@ def split(record: dict, metrics: Path) -> dict:
     phases = record.get("phases_s")
     if not phases:
         raise SystemExit("error: the record has no phases_s (made before runs were timed by phase); rerun it")
-    rows = list(csv.DictReader(metrics.open()))
-    env = sum(float(r["env_s"]) for r in rows)
-    learner = sum(float(r["learner_s"]) for r in rows)
+    rows = read_metrics(metrics, ("global_step", "env_s", "learner_s"))
+    env = sum(r["env_s"] for r in rows)
+    learner = sum(r["learner_s"] for r in rows)
     steps = int(rows[-1]["global_step"]) if rows else 0
     out = {"total": record["seconds"], "train": phases.get("train", 0.0), "env": env, "learner": learner}
     out["train_other"] = out["train"] - env - learner  # negative: the updates span more than this invocation

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import io
 import os
 import sys
@@ -60,6 +59,7 @@ from rl.episode_file import write  # noqa: E402
 from rl.episodes import generate  # noqa: E402
 from rl.ppo import PPOConfig, advantages, update  # noqa: E402
 from rl.rollout import Rollout  # noqa: E402
+from rl.run_log import read_metrics  # noqa: E402
 from rl.tasks import GenerationConfig  # noqa: E402
 from rl.train import train  # noqa: E402
 from sim.actions import Action  # noqa: E402
@@ -104,10 +104,10 @@ def ours_rate(overrides: list[str], episodes_file: Path, out: Path, n: int, step
     with contextlib.redirect_stdout(io.StringIO()):
         train(cfg)
     cpu = cpu_seconds() - cpu
-    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    rows = read_metrics(out / "metrics.csv", ("global_step", "env_s", "learner_s"))
     done = int(rows[-1]["global_step"])
-    env_s = sum(float(r["env_s"]) for r in rows)
-    learner_s = sum(float(r["learner_s"]) for r in rows)
+    env_s = sum(r["env_s"] for r in rows)
+    learner_s = sum(r["learner_s"] for r in rows)
     return done / (env_s + learner_s), env_s / done, learner_s / done, cpu / done
 
 
