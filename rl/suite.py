@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -41,6 +42,7 @@ from rl.run_log import DIAGNOSTICS, read_metrics
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
 CURVE_COLUMNS += tuple(DIAGNOSTICS)  # blank (None) in records of runs logged before them
 MAX_CURVE_ROWS = 200  # the record keeps at most this many rows of metrics.csv, evenly spaced
+_PRINT = threading.Lock()  # the jobs' threads and the main one print whole lines, never into each other's
 
 
 def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
@@ -194,7 +196,8 @@ def run_one(cfg: dict, method: str, seed: int) -> Path:
     # the rungs: the policies kept on the way, on the same episodes (the random policy has one, untrained)
     evaluations += [[*evaluations[0], f"rung={r}"] for r in rungs if train is not None]
     if cfg["dry_run"]:
-        print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args is not None))
+        with _PRINT:
+            print("\n".join(f"python -m {' '.join(args)}" for args in [train, *evaluations] if args is not None))
         return record
     started, phases = time.time(), {}
     for args in ([train] if train is not None else []) + evaluations:
@@ -317,7 +320,9 @@ def run_suite(cfg: dict) -> list[Path]:
         for future in futures:
             method, seed = futures[future]
             done = "would record" if cfg["dry_run"] else "recorded"
-            print(f"{suite['name']}: {method} seed {seed}: {done} {future.result()}", flush=True)
+            recorded = future.result()
+            with _PRINT:
+                print(f"{suite['name']}: {method} seed {seed}: {done} {recorded}", flush=True)
     return [record_path(cfg, m, s) for m, s in runs]
 
 

@@ -1,7 +1,10 @@
 """rl.suite: a declared grid of runs trained, evaluated and recorded; finished runs skipped."""
 
 import hashlib
+import io
 import json
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -66,6 +69,27 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
     stamp = record.stat().st_mtime_ns
     run_suite(cfg)  # finished: skipped, the record untouched
     assert record.stat().st_mtime_ns == stamp and "1 recorded, 0 to run" in capsys.readouterr().out
+
+
+class SlowStdout(io.StringIO):
+    """A terminal slow enough that a thread gets to write between another's text and its newline."""
+
+    def write(self, text):
+        time.sleep(0.002)
+        return super().write(text)
+
+
+def test_a_dry_run_prints_every_command_and_record_on_a_line_of_its_own(tmp_path, episodes_file, monkeypatch):
+    cfg = suite_config(tmp_path, episodes_file, dry_run=True, jobs=2)
+    cfg["suite"] |= {"eval_at": [10], "seeds": list(range(10))}
+    monkeypatch.setattr(sys, "stdout", out := SlowStdout())
+    run_suite(cfg)  # the jobs' threads print their commands beside the main one printing what it would record
+    lines = out.getvalue().splitlines()
+    assert sum(line.startswith("python -m ") for line in lines) == 20 * 3  # per run: train, eval, at the rung
+    assert all(line.count("python -m ") == line.startswith("python -m ") for line in lines)
+    recorded = [line for line in lines if "would record" in line]
+    assert len(recorded) == 20 and all(line.startswith("tiny: ") for line in recorded)
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "res").exists()  # it only says
 
 
 def test_each_command_of_a_run_is_timed_under_its_own_name():
