@@ -1,9 +1,5 @@
-# python -m sim.show scene=kitchen_01 out=view.png [world.camera.resolution=128 ...]
+# python -m sim.show scene=kitchen_01 out=view.png [objects=8 world.camera.resolution=128 ...]
+# Every setting, with its default and what it means: sim.show.ShowConfig (world.*: sim.config.WorldConfig).
 defaults:
-  - world: default
+  - show_schema
   - _self_
-scene: kitchen_01
-out: view.png
-objects: 6        # movable objects spawned near the agent
-variants: [1, 2, 3, 4, 5]
-seed: 0

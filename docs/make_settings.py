@@ -22,7 +22,8 @@ sys.path = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Pat
 OUT = ROOT / "docs" / "settings.md"
 # composed by Hydra with config groups (a "???" is a group file's); the others read key=value with cli.args
 HYDRA_COMMANDS = {
-    f"python -m {c}" for c in ("collect", "train_nie", "train_seg", "rl.episodes", "rl.train", "rl.eval", "rl.suite")
+    f"python -m {c}"
+    for c in ("collect", "train_nie", "train_seg", "rl.episodes", "rl.train", "rl.eval", "rl.suite", "sim.show")
 }
 
 
@@ -33,6 +34,7 @@ def commands() -> list[tuple[str, type]]:
     from data.validate import ValidateConfig
     from rl.config import EpisodesConfig, EvalConfig, SuiteConfig, TrainConfig
     from rl.report import ReportConfig
+    from sim.config import ShowConfig
     from train_nie.config import TrainNIEConfig
     from train_seg.bench import SegBenchConfig
     from train_seg.config import TrainSegConfig
@@ -52,6 +54,7 @@ def commands() -> list[tuple[str, type]]:
         ("python -m data.convert", ConvertConfig),
         ("python -m train_seg.evaluate", EvaluateConfig),
         ("python -m train_seg.bench", SegBenchConfig),
+        ("python -m sim.show", ShowConfig),
     ]
 
 
@@ -129,8 +132,7 @@ def render() -> str:
         "Config groups pick a whole set: `task=obsnav|objplace`, `model=<zoo name>`, `ppo=default|paper`,",
         "`+nie=pretrained|finetuned|scratch|thawed`, `suite=<conf/suite name>`. Every command takes",
         "`key=value` only: an old form (`data.inspect DIR`, `--out X`) is refused in one line giving the",
-        "new one. `python -m sim.show` takes `scene=`, `out=`, `objects=`, `seed=` and `world.*`",
-        "(conf/show.yaml).",
+        "new one.",
         "",
     ]
     global _SMALL

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from cli import UsageError
+from sim.vocab import VARIANTS
 
 RENDERERS = ("tiny", "egl")
 PUSH_MODES = ("mass_scaled", "force")
@@ -102,11 +103,25 @@ class WorldConfig:
         return self
 
 
+@dataclass
+class ShowConfig:
+    """Every setting of ``python -m sim.show`` (conf/show.yaml composes it)."""
+
+    scene: str = "kitchen_01"  # a scene name: <room type>_<01..30>
+    out: str = "view.png"  # the contact sheet (.png or .jpg)
+    objects: int = 6  # movable objects spawned near the agent
+    variants: list[int] = field(default_factory=lambda: list(VARIANTS))  # which of each category's variants
+    seed: int = 0  # the objects' draw
+    world: WorldConfig = field(default_factory=WorldConfig)  # camera, actions, physics
+
+
 def _register() -> None:
-    """``world: default`` in a config's defaults list means this dataclass (no YAML copy of it)."""
+    """``world: default`` in a config's defaults list means this dataclass (no YAML copy of it); the
+    schema of conf/show.yaml."""
     from hydra.core.config_store import ConfigStore
 
     ConfigStore.instance().store(group="world", name="default", node=WorldConfig)
+    ConfigStore.instance().store(name="show_schema", node=ShowConfig)
 
 
 _register()

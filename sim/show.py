@@ -19,7 +19,18 @@ from cli import UsageError, compose, run_main
 from cli.args import key_value_only
 from sim.config import world_config_from
 from sim.draw import contact_sheet
+from sim.vocab import VARIANTS
 from sim.world import World
+
+
+def check_show_config(cfg) -> None:
+    """Refuse, in one line, settings that would draw a sheet other than the one asked for."""
+    if cfg.objects < 0:
+        raise UsageError(f"objects={cfg.objects}; must be an integer >= 0")
+    if not cfg.variants or any(v not in VARIANTS for v in cfg.variants):
+        raise UsageError(f"variants={list(cfg.variants)}; must be a non-empty list of {list(VARIANTS)}")
+    if not 0 <= cfg.seed < 2**32:
+        raise UsageError(f"seed={cfg.seed}; must be an integer from 0 to {2**32 - 1}")
 
 
 def open_view(world: World) -> tuple[tuple[float, float], float]:
@@ -70,12 +81,13 @@ def main(argv: list[str] | None = None) -> int:
 
     overrides = key_value_only(sys.argv[1:] if argv is None else list(argv), "sim.show", positional="scene")
     cfg = compose("show", overrides)
+    check_show_config(cfg)
     world = build_demo_world(cfg)
     sheet = contact_sheet(world)
     write_image(Path(cfg.out), sheet[..., ::-1])
-    print(
-        f"wrote {cfg.out}: {world.scene.spec.name}, {len(world.objects)} movable objects, agent at {world.agent_pose}"
-    )
+    placed = len(world.objects)
+    short = f" ({cfg.objects} asked: the rest found no free floor near the agent)" if placed < cfg.objects else ""
+    print(f"wrote {cfg.out}: {world.scene.spec.name}, {placed} movable objects{short}, agent at {world.agent_pose}")
     world.close()
     return 0
 

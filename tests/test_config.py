@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 from cli import CONF_DIR, compose
 from collect.config import CollectConfig
 from rl.config import EpisodesConfig, EvalConfig, SuiteConfig, TrainConfig
-from sim.config import WorldConfig, world_config_from
+from sim.config import ShowConfig, WorldConfig, world_config_from
 from train_nie.config import DynamicsBenchmarkConfig, EvalNIEConfig, TrainNIEConfig
 from train_seg.config import TrainSegConfig
 
@@ -25,6 +25,7 @@ SCHEMAS = {
     "rl_suite.yaml": SuiteConfig,
     "train_seg.yaml": TrainSegConfig,
     "dynamics_benchmark.yaml": DynamicsBenchmarkConfig,
+    "show.yaml": ShowConfig,
 }
 
 
@@ -38,7 +39,7 @@ def test_yaml_sets_no_second_default(name):
 
 
 def test_every_primary_yaml_is_checked():
-    assert {p.name for p in CONF_DIR.glob("*.yaml")} - set(SCHEMAS) == {"show.yaml"}  # sim.show: no schema of its own
+    assert {p.name for p in CONF_DIR.glob("*.yaml")} == set(SCHEMAS)
 
 
 def test_the_check_sees_a_repeated_default():

@@ -13,9 +13,22 @@ def test_viewer_writes_a_contact_sheet(tmp_path):
     assert img.std() > 20  # not a blank picture
 
 
+def test_viewer_says_when_fewer_objects_fit_than_asked(tmp_path, capsys):
+    assert main(["scene=bathroom_02", f"out={tmp_path / 'v.png'}", "world.camera.resolution=64", "objects=40"]) == 0
+    out = capsys.readouterr().out
+    assert "40 asked: the rest found no free floor" in out and "bathroom_02" in out
+
+
 @pytest.mark.parametrize(
     "args, expected",
-    [(["scene=kitchen_42"], ["kitchen_42", "kitchen_01"]), (["objcts=3"], ["unknown setting objcts", "objects"])],
+    [
+        (["scene=kitchen_42"], ["kitchen_42", "kitchen_01"]),
+        (["objcts=3"], ["unknown setting objcts", "objects"]),
+        (["objects=abc"], ["objects", "abc", "Integer"]),  # the schema's type, before any scene loads
+        (["objects=-2"], ["objects=-2", ">= 0"]),
+        (["variants=[7]"], ["variants=[7]", "[1, 2, 3, 4, 5]"]),  # it spawned nothing, and said nothing
+        (["seed=-1"], ["seed=-1", "0 to"]),
+    ],
 )
 def test_viewer_rejects_bad_input_in_one_line_naming_the_choices(tmp_path, capsys, args, expected):
     with pytest.raises(SystemExit) as exit_:
