@@ -282,7 +282,10 @@ def suite_report(folder: Path) -> str:
     write_json_atomic(folder / "summary.json", summaries)
     records = load_records(folder)
     curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
-    plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
+    if curves:
+        plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
+    else:  # only untrained baselines so far: no empty axes, and no stale curves of records since removed
+        (folder / "curves.png").unlink(missing_ok=True)
     if summaries.get("rungs"):
         plot_ladder(folder, summaries, records)
     return text
@@ -332,7 +335,8 @@ def main(argv=None) -> int:
         folder = Path(args.dir)
         text = suite_report(folder)
         print(text)
-        print(f"wrote {folder}/README.md, summary.json and curves.png")
+        figures = [f for f in ("curves.png", "sample_efficiency.png") if (folder / f).exists()]
+        print(f"wrote {folder}/README.md, summary.json" + "".join(f", {f}" for f in figures))
         if Path(args.readme).exists() and update_readme(Path(args.readme), folder, text):
             print(f"updated the tables of {folder.name} in {args.readme}")
         return 0

@@ -288,6 +288,22 @@ def test_a_random_baseline_gets_a_row_and_every_method_is_compared_with_it(tmp_p
     assert (folder / "curves.png").exists()  # drawn from the trained methods' curves alone
 
 
+def test_a_suite_with_only_its_random_baseline_so_far_gets_tables_and_no_empty_figure(tmp_path, monkeypatch):
+    import rl.results
+    from rl.report import suite_report
+
+    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    folder = tmp_path / "res" / "started"
+    (folder / "random").mkdir(parents=True)
+    for seed in range(3):
+        record = fake_record("random", seed, {"a": [0, 1], "b": [1, 0]}) | {"curve": []}
+        (folder / "random" / f"seed{seed}.json").write_text(json.dumps(record))
+    (folder / "curves.png").write_bytes(b"a figure of records since removed")
+    text = suite_report(folder)
+    assert "| Random policy | 3 × 4 | 50.0" in text and "| PPO |" not in text
+    assert not (folder / "curves.png").exists() and not (folder / "sample_efficiency.png").exists()
+
+
 def test_a_failed_or_killed_child_command_says_which_and_why(tmp_path):
     """rl.suite's runs go through cli.python_m: a failure quotes the log's last line, a killed
     child says it was killed (its log then ends with the command line, which says nothing)."""
