@@ -43,7 +43,8 @@ def method_label(method: str) -> str:
     The model's label (conf/model) and, for ``+nie=...`` runs, the nie option's
     (conf/nie): ``nie-pretrained`` is "NIE (pretrained, frozen)"; an engine other
     than the affine one (``nie.predictor``, the dynamics benchmark's) is named
-    after it: ``nie-pretrained-relational``. Unknown methods keep their key.
+    after it: ``nie-pretrained-relational``. A suite's own variant of a model keeps
+    its suffix: ``rgbd-failed-end`` is "PPO (failed-end)". Unknown methods keep their key.
     """
     if method == RANDOM:  # a suite's random_baseline
         return "Random policy"
@@ -54,6 +55,8 @@ def method_label(method: str) -> str:
     if nie and nie not in config_group("nie") and method.replace("-", "_") in zoo.model_names():
         return zoo.zoo_model(method.replace("-", "_")).label  # a zoo model's own name (nie-detached: nie_detached)
     label = zoo.zoo_model(model).label
+    if nie and nie not in config_group("nie"):  # a variant of the suite's own (rgbd-failed-end): never two "PPO" rows
+        return f"{label} ({method.partition('-')[2]})"
     extra = config_group("nie").get(nie, {}).get("label") if nie else None
     if extra and engine:
         extra = f"{extra}; {engine} engine"

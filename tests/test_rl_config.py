@@ -113,6 +113,13 @@ def test_the_diagnosis_variants_are_labelled_by_their_zoo_models():
     assert method_label("nie-thawed") == "NIE (pretrained, frozen then joint)"
 
 
+def test_a_suites_own_variant_of_a_model_gets_a_row_name_of_its_own():
+    from rl.report import method_label
+
+    assert method_label("rgbd-failed-end") == "PPO (failed-end)" != method_label("rgbd")  # not two "PPO" rows
+    assert method_label("nie-scratch-relational") == "NIE (joint; relational engine)"  # engines unchanged
+
+
 @pytest.mark.parametrize(
     "overrides",
     [[], ["+nie=pretrained"], ["+nie=scratch", "model=nie_alpha10", "ppo=paper"], ["+nie=thawed", "eval_at=[3000]"]],

@@ -11,7 +11,7 @@ import pytest
 from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
-from cli import UsageError, compose
+from cli import CONF_DIR, UsageError, compose
 from rl.suite import phase_name, plan, prepare, record_path, run_suite
 
 RES = 40
@@ -90,6 +90,27 @@ def test_a_dry_run_prints_every_command_and_record_on_a_line_of_its_own(tmp_path
     recorded = [line for line in lines if "would record" in line]
     assert len(recorded) == 20 and all(line.startswith("tiny: ") for line in recorded)
     assert not (tmp_path / "runs").exists() and not (tmp_path / "res").exists()  # it only says
+
+
+SUITE_FILES = sorted(p.stem for p in (CONF_DIR / "suite").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", SUITE_FILES)
+def test_every_declared_suite_composes_and_plans_its_commands(name, tmp_path, capsys):
+    cfg = OmegaConf.to_container(
+        compose("rl_suite", [f"suite={name}", "dry_run=true", f"runs={tmp_path}/runs", f"results={tmp_path}/res"])
+    )
+    suite = cfg["suite"]
+    records = run_suite(cfg)  # says what it would run, runs nothing
+    assert len(records) == len(plan(suite, None)) and not (tmp_path / "runs").exists()
+    trains = [line for line in capsys.readouterr().out.splitlines() if line.startswith("python -m rl.train")]
+    assert len(trains) == sum(m != "random" for m, _ in plan(suite, None))
+    if joined := suite.get("records_in"):  # its records sit in another suite's table: the same test, budget, rungs
+        other = OmegaConf.to_container(compose("rl_suite", [f"suite={joined}"]))["suite"]
+        for key in ("task", "eval", "eval_at"):
+            assert suite.get(key) == other.get(key), f"{name} joins {joined}'s table with another {key}"
+        budget = [a for a in suite["train"] if a.split("=")[0] in ("total_steps", "episodes", "ppo")]
+        assert budget == [a for a in other["train"] if a.split("=")[0] in ("total_steps", "episodes", "ppo")]
 
 
 def test_each_command_of_a_run_is_timed_under_its_own_name():
