@@ -9,7 +9,8 @@ version, the training curve and every test episode's outcome. Records are
 what the tables come from (``python -m rl.report dir=results/<suite>``). A suite
 that shares another's episodes and budget can record into that one's folder
 (``records_in:``), so that one table holds both (ablations_small joins
-obsnav_small); the record still names the suite that ran it.
+obsnav_small); the record still names the suite that ran it. One that would join with
+another task, test, rungs or budget is refused.
 
 It resumes: a run with a record is skipped, and a killed run resumes from
 its checkpoint (rl.train's own resume). Missing inputs (episode files, a
@@ -33,7 +34,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml composes)
-from cli import UsageError, code_version, hydra_command, python_m
+from cli import UsageError, code_version, config_group, hydra_command, python_m
 from cli.platform_info import platform_info
 from data.atomic import write_json_atomic
 from rl.results import RANDOM
@@ -70,6 +71,33 @@ def plan(suite: dict, only: str | None) -> list[tuple[str, int]]:
 def results_folder(cfg: dict) -> Path:
     """Where the suite's records go: results/<suite>/, or the folder of the suite it joins (records_in)."""
     return Path(cfg["results"]) / (cfg["suite"].get("records_in") or cfg["suite"]["name"])
+
+
+JOINED_TRAIN_KEYS = ("episodes", "ppo", "total_steps")  # what a run's budget is; methods may differ in the rest
+
+
+def check_joined(suite: dict) -> None:
+    """A suite whose records join another's table (``records_in``) must be tested as that one is:
+    the same task, test episodes, rungs and budget; else its rows would read as comparable and not be."""
+    joined = suite.get("records_in")
+    if not joined:
+        return
+    suites = config_group("suite")
+    if joined not in suites:
+        raise UsageError(f"suite {suite['name']}: records_in={joined!r} is no suite; valid: {', '.join(suites)}")
+    other = suites[joined]
+
+    def budget(s: dict) -> list[str]:
+        return [a for a in s.get("train", []) if str(a).split("=")[0] in JOINED_TRAIN_KEYS]
+
+    # the other is its file as written, this one composed: a setting left out is its default (empty)
+    differ = [k for k in ("task", "eval", "eval_at") if (suite.get(k) or None) != (other.get(k) or None)]
+    differ += ["train's " + "/".join(JOINED_TRAIN_KEYS)] if budget(suite) != budget(other) else []
+    if differ:
+        raise UsageError(
+            f"suite {suite['name']} joins {joined}'s table (records_in) with another {', '.join(differ)}; "
+            f"give it {joined}'s, or record into its own folder (drop records_in)"
+        )
 
 
 def record_path(cfg: dict, method: str, seed: int) -> Path:
@@ -293,6 +321,7 @@ def run_suite(cfg: dict) -> list[Path]:
     """Every run of the plan that has no record yet; returns the records of the plan."""
     suite = cfg["suite"]
     runs = plan(suite, cfg["only"])
+    check_joined(suite)
     if isinstance(cfg["jobs"], bool) or not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
         raise UsageError(f"jobs={cfg['jobs']!r}; must be an integer >= 1")
     unknown = [m for m in suite["learned_seg"] if m not in suite["methods"]]

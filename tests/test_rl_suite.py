@@ -12,7 +12,7 @@ from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
 from cli import CONF_DIR, UsageError, compose
-from rl.suite import phase_name, plan, prepare, record_path, run_suite
+from rl.suite import check_joined, phase_name, plan, prepare, record_path, run_suite
 
 RES = 40
 
@@ -105,12 +105,18 @@ def test_every_declared_suite_composes_and_plans_its_commands(name, tmp_path, ca
     assert len(records) == len(plan(suite, None)) and not (tmp_path / "runs").exists()
     trains = [line for line in capsys.readouterr().out.splitlines() if line.startswith("python -m rl.train")]
     assert len(trains) == sum(m != "random" for m, _ in plan(suite, None))
-    if joined := suite.get("records_in"):  # its records sit in another suite's table: the same test, budget, rungs
-        other = OmegaConf.to_container(compose("rl_suite", [f"suite={joined}"]))["suite"]
-        for key in ("task", "eval", "eval_at"):
-            assert suite.get(key) == other.get(key), f"{name} joins {joined}'s table with another {key}"
-        budget = [a for a in suite["train"] if a.split("=")[0] in ("total_steps", "episodes", "ppo")]
-        assert budget == [a for a in other["train"] if a.split("=")[0] in ("total_steps", "episodes", "ppo")]
+
+
+def test_a_suite_that_joins_another_table_with_another_budget_or_test_is_refused():
+    suite = OmegaConf.to_container(compose("rl_suite", ["suite=obsnav_ladder_failed_end"]))["suite"]
+    check_joined(suite)  # as declared: the ladder's episodes, budget and rungs
+    shorter = suite | {"train": [a.replace("total_steps=300000", "total_steps=100000") for a in suite["train"]]}
+    with pytest.raises(UsageError, match="joins obsnav_ladder's table .* another train's episodes/ppo/total_steps"):
+        check_joined(shorter)
+    with pytest.raises(UsageError, match="another eval_at"):
+        check_joined(suite | {"eval_at": [30000]})
+    with pytest.raises(UsageError, match="records_in='nowhere' is no suite; valid: .*obsnav_ladder"):
+        check_joined(suite | {"records_in": "nowhere"})
 
 
 def test_each_command_of_a_run_is_timed_under_its_own_name():
