@@ -128,12 +128,12 @@ def cases() -> list[Case]:
         ),
         Case(
             "a NaN in a record",
-            ["-m", "rl.report", "dir={w}/nan_suite", "out={w}/report"],
+            ["-m", "report", "dir={w}/nan_suite", "out={w}/report"],
             "test.overall.fdt is not a finite number",
         ),
         Case(
             "a truncated record",
-            ["-m", "rl.report", "dir={w}/torn_suite", "out={w}/report"],
+            ["-m", "report", "dir={w}/torn_suite", "out={w}/report"],
             "seed0.json: truncated or not JSON",
         ),
         Case(

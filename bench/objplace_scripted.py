@@ -11,7 +11,7 @@ mean of the four blind rows is what "push once in a random direction, then
 End" gets: a policy that learnt to push and stop but not which way to push.
 The uniform random policy's row is in the suite's records (method ``random``).
 ``--out`` writes the oracle's episodes as the privileged reference that
-``rl.report`` draws beside a ladder (the format of ``bench/obsnav_scripted.py``'s).
+``python -m report`` draws beside a ladder (the format of ``bench/obsnav_scripted.py``'s).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Speed of the probability of improvement: rliable's per-resample Mann-Whitney tests against
-rl.results.probability_of_improvement_fast (all resamples at once), and of a cold report.
+report.results.probability_of_improvement_fast (all resamples at once), and of a cold report.
 
     OMP_NUM_THREADS=1 python bench/report_speed.py [--suite results/objplace_ahead_small] [--no-report]
 
@@ -7,7 +7,7 @@ First, for one pair of the suite's committed records (the table's: a method's SR
 first such pair), and for a pair with a real interval (that method against itself, its runs and scenes
 turned round), the seconds of the old computation (``_interval_estimates`` with rliable's
 ``metrics.probability_of_improvement``) and of the new one at ``BOOTSTRAP_REPS`` resamples, their
-ratio, and whether their (point, low, high) are equal. Then ``python -m rl.report dir=SUITE`` cold, once
+ratio, and whether their (point, low, high) are equal. Then ``python -m report dir=SUITE`` cold, once
 with the new computation and once with the old one patched back in: each on a copy of the suite in a
 temporary folder, with a fresh ``out=`` (so no p_improvement_cache.json to reuse: cold by
 construction) and no project README to renew, so nothing committed is written; the two summary.json
@@ -33,19 +33,19 @@ sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).re
 
 import numpy as np  # noqa: E402
 
-import rl.results as R  # noqa: E402
+import report.results as R  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# the old p_improvement, for a subprocess: rl.report with rliable's metric patched back in
+# the old p_improvement, for a subprocess: report with rliable's metric patched back in
 OLD_REPORT = """
-import sys, numpy as np, rl.results as R
+import sys, numpy as np, report.results as R
 from rliable import metrics
 def old(scores, baseline, seed=0, reps=None):
     point, ci = R._interval_estimates({"pair": (scores, baseline)}, metrics.probability_of_improvement, seed, reps)
     return float(np.ravel(point["pair"])[0]), *map(float, np.ravel(ci["pair"])[:2])
 R.probability_of_improvement_fast = old
-from rl.report import main
+from report.command import main
 sys.exit(main(sys.argv[1:]))
 """
 
@@ -66,7 +66,7 @@ def timed(func, *args) -> tuple[float, tuple]:
 
 
 def cold_report(suite: Path, code: list[str], tmp: Path, name: str) -> tuple[float, dict]:
-    """Seconds of rl.report on a copy of ``suite`` with an empty cache folder, and the summary it wrote."""
+    """Seconds of `python -m report` on a copy of ``suite`` with an empty cache folder, and the summary it wrote."""
     copy = tmp / name / suite.name
     shutil.copytree(suite, copy)
     out = tmp / name / "report"  # does not exist yet: no cache
@@ -105,11 +105,9 @@ def main() -> int:
 
     if not args.no_report:
         with tempfile.TemporaryDirectory() as tmp:
-            new_r, new_summary = cold_report(suite, ["-m", "rl.report"], Path(tmp), "new")
+            new_r, new_summary = cold_report(suite, ["-m", "report"], Path(tmp), "new")
             old_r, old_summary = cold_report(suite, ["-c", OLD_REPORT], Path(tmp), "old")
-        print(
-            f"cold `python -m rl.report dir={suite.name}`: old {old_r:.1f} s, new {new_r:.1f} s ({old_r / new_r:.1f} x)"
-        )
+        print(f"cold `python -m report dir={suite.name}`: old {old_r:.1f} s, new {new_r:.1f} s ({old_r / new_r:.1f} x)")
         print(f"summary.json the same with both: {old_summary == new_summary}")
     return 0
 

@@ -178,8 +178,8 @@ def main() -> None:
     from cli import UsageError, code_version, compose
     from cli.platform_info import platform_info, same_platform
     from data.atomic import write_json_atomic
+    from rl.config import RANDOM
     from rl.eval import run_eval
-    from rl.results import RANDOM
     from rl.suite import prepare, read_curve
     from rl.train import train
 

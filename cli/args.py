@@ -1,6 +1,6 @@
 """One grammar for every command: ``key=value`` settings, as Hydra's overrides are written.
 
-The Hydra commands (``collect``, ``rl.train``, ...) get it from Hydra. The small ones (``rl.report``,
+The Hydra commands (``collect``, ``rl.train``, ...) get it from Hydra. The small ones (``report``,
 ``data.inspect``, ``sim.show``, ...) declare their settings as a dataclass and read them with
 :func:`settings`: the same ``key=value`` words, types checked by OmegaConf, an unknown key named
 with the valid ones. An argument written the old way (a positional path, ``--out X``, ``--force``)

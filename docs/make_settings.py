@@ -32,8 +32,8 @@ def commands() -> list[tuple[str, type]]:
     from data.convert import ConvertConfig
     from data.inspect import InspectConfig
     from data.validate import ValidateConfig
+    from report.command import ReportConfig
     from rl.config import EpisodesConfig, EvalConfig, SuiteConfig, TrainConfig
-    from rl.report import ReportConfig
     from sim.config import ShowConfig
     from train_nie.config import TrainNIEConfig
     from train_seg.bench import SegBenchConfig
@@ -48,7 +48,7 @@ def commands() -> list[tuple[str, type]]:
         ("python -m rl.train", TrainConfig),
         ("python -m rl.eval", EvalConfig),
         ("python -m rl.suite", SuiteConfig),
-        ("python -m rl.report", ReportConfig),
+        ("python -m report", ReportConfig),
         ("python -m data.inspect", InspectConfig),
         ("python -m data.validate", ValidateConfig),
         ("python -m data.convert", ConvertConfig),

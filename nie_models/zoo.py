@@ -31,7 +31,7 @@ class ZooModel(ModelSettings):
     """The schema of ``conf/model/<name>.yaml`` (registered as ``schema/model`` for Hydra)."""
 
     name: str = MISSING  # the file's name
-    label: str = MISSING  # its row in the paper's tables (rl.report)
+    label: str = MISSING  # its row in the paper's tables (python -m report)
     about: str = MISSING  # one line for the listing
     row: int = MISSING  # the row's place in the paper's tables
 

@@ -1,4 +1,4 @@
-"""ObsNav and ObjPlace tasks, the gymnasium env, PPO, evaluation and reports.
+"""ObsNav and ObjPlace tasks, the gymnasium env, PPO, evaluation and suites.
 
 Importing ``rl`` (or anything under it) registers the envs with gymnasium, so
 ``gymnasium.make("pushnav/ObsNav-v0", episodes=..., resolution=64)`` works
@@ -13,8 +13,9 @@ Modules: ``tasks`` (a task's settings and rewards; episodes: specs, generation),
 ground truth from env observations, on the learner's device), ``rollout``
 (the rollout buffer and ``collect_rollout``), ``ppo`` (GAE, losses, the
 update), ``checkpoint`` (the one policy file format), ``run_log``
-(``metrics.csv``, TensorBoard), ``train`` / ``eval`` / ``report`` (the
-commands), ``config`` (every setting's one default, devices).
+(``metrics.csv``, TensorBoard), ``plots`` (a run's figures), ``train`` / ``eval`` /
+``suite`` (the commands), ``config`` (every setting's one default, devices). The
+tables made of a suite's records are the report layer's (``python -m report``).
 """
 
 import gymnasium as gym

@@ -128,6 +128,9 @@ class EpisodesConfig:
     workers: int = 1  # processes; the output does not depend on it
 
 
+RANDOM = "random"  # the method name of a suite's untrained uniform policy (random_baseline: true)
+
+
 @dataclass
 class SuiteSpec:
     """``conf/suite/<name>.yaml``: a declared grid of methods x seeds on one task, with how to evaluate it."""
@@ -148,7 +151,7 @@ class SuiteSpec:
     # files the runs need, and the commands (argument lists after `python -m`) that make a missing one
     prepare: dict[str, list[list[str]]] = field(default_factory=dict)
     # env steps at which each run is also tested (rl.train's eval_at; the final policy is always tested):
-    # the record holds every rung, rl.report a sample-efficiency curve
+    # the record holds every rung, the report a sample-efficiency curve
     eval_at: list[int] = field(default_factory=list)
     # also test the uniform random policy (no training) on the same episodes with each seed, recorded
     # as method "random": the floor a learned policy must clear (its rows: "vs Random policy")

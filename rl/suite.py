@@ -6,7 +6,7 @@ suite trains (``python -m rl.train``), evaluates on the test episodes
 (``python -m rl.eval``) and writes one small record,
 ``results/<suite>/<method>/seed<k>.json``: the resolved config, the code
 version, the training curve and every test episode's outcome. Records are
-what the tables come from (``python -m rl.report dir=results/<suite>``). A suite
+what the tables come from (``python -m report dir=results/<suite>``). A suite
 that shares another's episodes and budget can record into that one's folder
 (``records_in:``), so that one table holds both (ablations_small joins
 obsnav_small); the record still names the suite that ran it. One that would join with
@@ -37,7 +37,7 @@ import rl.config  # noqa: F401  (registers the schema conf/rl_suite.yaml compose
 from cli import UsageError, code_version, config_group, hydra_command, python_m
 from cli.platform_info import platform_info
 from data.atomic import write_json_atomic
-from rl.results import RANDOM
+from rl.config import RANDOM
 from rl.run_log import DIAGNOSTICS, read_metrics
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
@@ -358,7 +358,7 @@ def run_suite(cfg: dict) -> list[Path]:
 def _suite_job(cfg: dict) -> None:
     records = run_suite(cfg)
     if not cfg["dry_run"]:
-        print(f"tables: python -m rl.report dir={results_folder(cfg)} ({len(records)} records of this suite there)")
+        print(f"tables: python -m report dir={results_folder(cfg)} ({len(records)} records of this suite there)")
 
 
 main = hydra_command("rl_suite", _suite_job)

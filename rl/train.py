@@ -387,7 +387,7 @@ def finish(run: Run) -> None:
     if run.world_size > 1:
         check_ranks_agree(run.policy)
     if run.rank == 0:
-        from rl.report import plot_diagnostics, plot_training
+        from rl.plots import plot_diagnostics, plot_training
 
         checkpoint.save(run.out / "policy.pt", run.policy, run.cfg)
         plot_training(run.out / "metrics.csv", run.out / "training_curves.png", run_name(run.cfg))

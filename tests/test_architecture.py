@@ -4,9 +4,17 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# Lower first; a package may import only packages of a lower layer (and itself). The top
-# layer holds the applications: none imports another.
-LAYERS = [["cli"], ["sim"], ["data"], ["nie_models"], ["training"], ["collect", "train_nie", "train_seg", "rl"]]
+# Lower first; a package may import only packages of a lower layer (and itself). Above the lower
+# layers, the applications: none imports another; above them the report, which reads their records.
+LAYERS = [
+    ["cli"],
+    ["sim"],
+    ["data"],
+    ["nie_models"],
+    ["training"],
+    ["collect", "train_nie", "train_seg", "rl"],
+    ["report"],
+]
 RANK = {package: rank for rank, layer in enumerate(LAYERS) for package in layer}
 
 

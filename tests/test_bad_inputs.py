@@ -157,7 +157,7 @@ def test_a_bug_keeps_its_traceback_and_exit_1(tmp_path, episodes_file):
 
 
 def test_numbers_that_are_no_numbers_never_reach_a_record(tmp_path):
-    from rl.results import read_record
+    from report.results import read_record
 
     path = tmp_path / "seed0.json"
     path.write_text(json.dumps({"method": "rgbd", "curve": [{"success": float("nan")}], "x": [1, float("inf")]}))

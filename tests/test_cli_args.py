@@ -63,7 +63,7 @@ def test_bad_settings_are_one_line_naming_what_is_valid(argv, message):
     "module, old, new",
     [
         ("data.validate", ["datasets/none"], "dataset=datasets/none"),
-        ("rl.report", ["results/obsnav_small", "--out", "runs/r"], "dir=results/obsnav_small out=runs/r"),
+        ("report", ["results/obsnav_small", "--out", "runs/r"], "dir=results/obsnav_small out=runs/r"),
         ("train_seg.evaluate", ["datasets/none", "--split", "val"], "data=datasets/none split=val"),
     ],
 )
@@ -80,3 +80,15 @@ def test_help_prints_the_usage_line_of_the_command():
         "``python -m data.validate dataset=DIR``: check a dataset against its manifest.",
         "settings: key=value, each listed in docs/settings.md",
     ]
+
+
+def test_the_report_s_old_command_says_where_it_went():
+    done = run_module("rl.report", "dir=results/obsnav_ladder", timeout=120)
+    assert done.returncode == 2
+    assert "python -m report" in done.stderr and len(done.stderr.splitlines()) == 1
+
+
+def test_the_report_prints_its_usage_line():
+    done = run_module("report", "--help", timeout=120)
+    assert done.returncode == 0
+    assert done.stdout.splitlines()[0].startswith("``python -m report dir=results/<suite>``")

@@ -1,4 +1,4 @@
-"""rl.results.probability_of_improvement_fast gives what rliable gives: the same point estimate and the
+"""report.results.probability_of_improvement_fast gives what rliable gives: the same point estimate and the
 same 95 % percentile interval (the same bootstrap draws from numpy's global generator), to rounding."""
 
 import warnings
@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-import rl.results as R
+import report.results as R
 
 
 def rliable_reference(scores, baseline, seed, reps):

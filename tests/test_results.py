@@ -1,4 +1,4 @@
-"""The committed result tables are what rl.report makes of the committed records, in results/ and in README.md.
+"""The committed result tables are what python -m report makes of the committed records, in results/ and in README.md.
 
 The fast test checks that summary.json summarises exactly the committed records (their digest) and
 that every table is what the summary renders to; the slow one (``make test-slow``) recomputes the
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from rl.report import readme_block, records_digest, suite_tables, suite_text
+from report.tables import readme_block, records_digest, suite_tables, suite_text
 
 ROOT = Path(__file__).resolve().parent.parent
 SUITES = sorted({p.parent.parent for p in (ROOT / "results").glob("*/*/seed*.json")})
@@ -20,12 +20,12 @@ SUITES = sorted({p.parent.parent for p in (ROOT / "results").glob("*/*/seed*.jso
 def test_committed_tables_render_the_summary_of_exactly_the_committed_records(folder):
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["records_sha256"] == records_digest(folder), (
-        f"results/{folder.name}'s records changed since summary.json: python -m rl.report dir=results/{folder.name}"
+        f"results/{folder.name}'s records changed since summary.json: python -m report dir=results/{folder.name}"
     )
     text = suite_text(folder.name, summary)
-    assert (folder / "README.md").read_text() == text, f"rerun: python -m rl.report dir=results/{folder.name}"
+    assert (folder / "README.md").read_text() == text, f"rerun: python -m report dir=results/{folder.name}"
     assert readme_block((ROOT / "docs" / "results.md").read_text(), folder.name) == text, (
-        f"docs/results.md's tables of {folder.name} are stale: python -m rl.report dir=results/{folder.name}"
+        f"docs/results.md's tables of {folder.name} are stale: python -m report dir=results/{folder.name}"
     )
 
 

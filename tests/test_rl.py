@@ -483,7 +483,7 @@ def test_training_resumes_from_its_checkpoint(tmp_path, obsnav_episodes, capsys)
 
 def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
     from nie_models.zoo import main, model_names
-    from rl.report import gather, write_tables
+    from report.tables import gather, write_tables
 
     assert main() == 0
     listing = capsys.readouterr().out

@@ -12,9 +12,9 @@ from cli import CONF_DIR, compose
 from nie_models import zoo
 from nie_models.nie import NIEConfig
 from nie_models.zoo import ZooModel
+from report.tables import method_label
 from rl.config import NIESource
 from rl.ppo import PPOConfig
-from rl.report import method_label
 from rl.tasks import TASKS, GenerationConfig, TaskConfig
 
 GROUPS = {"model": ZooModel, "task": TaskConfig, "nie": NIESource}
@@ -106,7 +106,7 @@ def test_reward_terms_are_the_tasks(task, step, opened):
 
 
 def test_the_diagnosis_variants_are_labelled_by_their_zoo_models():
-    from rl.report import method_label
+    from report.tables import method_label
 
     assert method_label("nie-detached") == "NIE, summary detached"
     assert method_label("nie-own-encoder") == "NIE, own encoder"
@@ -114,7 +114,7 @@ def test_the_diagnosis_variants_are_labelled_by_their_zoo_models():
 
 
 def test_a_suites_own_variant_of_a_model_gets_a_row_name_of_its_own():
-    from rl.report import method_label
+    from report.tables import method_label
 
     assert method_label("rgbd-failed-end") == "PPO (failed-end)" != method_label("rgbd")  # not two "PPO" rows
     assert method_label("nie-scratch-relational") == "NIE (joint; relational engine)"  # engines unchanged

@@ -235,11 +235,11 @@ def fake_record(method: str, seed: int, successes: dict[str, list[float]]) -> di
 
 
 def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
-    import rl.results
-    from rl.report import suite_report
-    from rl.results import load_records, score_matrix, summarise
+    import report.results
+    from report.results import load_records, score_matrix, summarise
+    from report.tables import suite_report
 
-    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)  # the intervals' code, not their precision
+    monkeypatch.setattr(report.results, "BOOTSTRAP_REPS", 300)  # the intervals' code, not their precision
     folder = tmp_path / "res" / "made_up"
     runs = {  # SR per scene and run, chosen so the means are known
         "rgbd": [{"a": [0, 0], "b": [0, 1]}, {"a": [0, 0], "b": [0, 0]}, {"a": [1, 0], "b": [0, 0]}],
@@ -278,20 +278,20 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     assert "| NIE (joint) | PPO | " in text and "| better |" in text
     # the same pair, the same bootstrap: both tables give NIE-vs-PPO the same interval
     assert comparison["success_p_improvement"] == written["methods"]["nie-scratch"]["success_p_improvement"]
-    from rl.report import readme_block, update_readme
+    from report.tables import readme_block, update_readme
 
     readme = tmp_path / "README.md"
-    marks = "<!-- rl.report results/made_up -->\nold table\n<!-- end rl.report results/made_up -->"
+    marks = "<!-- report results/made_up -->\nold table\n<!-- end report results/made_up -->"
     readme.write_text(f"# x\n{marks}\nrest\n")
     assert update_readme(readme, folder, text) and update_readme(readme, folder, text)  # twice: the same file
     assert readme_block(readme.read_text(), "made_up") == text and readme.read_text().endswith("rest\n")
 
 
 def test_a_random_baseline_gets_a_row_and_every_method_is_compared_with_it(tmp_path, monkeypatch):
-    import rl.results
-    from rl.report import suite_report
+    import report.results
+    from report.tables import suite_report
 
-    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    monkeypatch.setattr(report.results, "BOOTSTRAP_REPS", 300)
     folder = tmp_path / "res" / "made_up"
     runs = {"random": [0, 0, 0], "rgbd": [0, 0, 0], "nie-scratch": [1, 1, 1], "nie-pretrained": [1, 1]}
     for method, seeds in runs.items():
@@ -316,10 +316,10 @@ def test_a_random_baseline_gets_a_row_and_every_method_is_compared_with_it(tmp_p
 
 
 def test_a_suite_with_only_its_random_baseline_so_far_gets_tables_and_no_empty_figure(tmp_path, monkeypatch):
-    import rl.results
-    from rl.report import suite_report
+    import report.results
+    from report.tables import suite_report
 
-    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    monkeypatch.setattr(report.results, "BOOTSTRAP_REPS", 300)
     folder = tmp_path / "res" / "started"
     (folder / "random").mkdir(parents=True)
     for seed in range(3):
@@ -346,35 +346,35 @@ def test_a_failed_or_killed_child_command_says_which_and_why(tmp_path):
 
 
 def test_probabilities_of_improvement_are_kept_by_content_and_reused(tmp_path, monkeypatch):
-    import rl.results
+    import report.results
 
-    monkeypatch.setattr(rl.results, "P_IMPROVEMENT_REPS", 200)
-    monkeypatch.setattr(rl.results, "P_IMPROVEMENT_CACHE", tmp_path / "report" / "cache.json")
+    monkeypatch.setattr(report.results, "P_IMPROVEMENT_REPS", 200)
+    monkeypatch.setattr(report.results, "P_IMPROVEMENT_CACHE", tmp_path / "report" / "cache.json")
     better, worse = np.array([[1.0, 0.8], [0.9, 1.0]]), np.array([[0.1, 0.0], [0.2, 0.1]])
-    first = rl.results.p_improvement(better, worse)
+    first = report.results.p_improvement(better, worse)
     assert first[0] == 1.0 and len(json.loads((tmp_path / "report" / "cache.json").read_text())) == 1
 
     def no_bootstrap(*args, **kwargs):
         raise AssertionError("recomputed a pair the cache holds")
 
-    monkeypatch.setattr(rl.results, "probability_of_improvement_fast", no_bootstrap)
-    assert rl.results.p_improvement(better, worse) == first  # the same numbers, from the cache
+    monkeypatch.setattr(report.results, "probability_of_improvement_fast", no_bootstrap)
+    assert report.results.p_improvement(better, worse) == first  # the same numbers, from the cache
     with pytest.raises(AssertionError, match="recomputed"):  # other scores: another key
-        rl.results.p_improvement(worse, better)
+        report.results.p_improvement(worse, better)
 
 
 def test_a_methods_interval_does_not_depend_on_the_other_methods(tmp_path, monkeypatch):
-    import rl.results
+    import report.results
 
-    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    monkeypatch.setattr(report.results, "BOOTSTRAP_REPS", 300)
     rng = np.random.default_rng(0)  # scores of many values, so that the intervals' ends depend on the draws
 
     def runs(method):
         return [fake_record(method, k, {"a": list(rng.random(4)), "b": list(rng.random(4))}) for k in range(6)]
 
     ppo, other = runs("rgbd"), runs("cpca")
-    alone = rl.results.summarise({"rgbd": ppo})["rgbd"]
-    beside = rl.results.summarise({"cpca": other, "rgbd": ppo})["rgbd"]
+    alone = report.results.summarise({"rgbd": ppo})["rgbd"]
+    beside = report.results.summarise({"cpca": other, "rgbd": ppo})["rgbd"]
     assert alone["success_mean"] == beside["success_mean"] and alone["spl_iqm"] == beside["spl_iqm"]
 
 
@@ -391,10 +391,10 @@ def test_a_torn_input_stops_the_suite_instead_of_poisoning_its_runs(tmp_path):
 def test_a_ladder_is_reported_at_each_rung_and_drawn(tmp_path, monkeypatch):
     """Records with rungs: each rung gets its own table and verdicts, from that rung's episodes; the
     sample-efficiency plot has every method, the random policy and the scripted reference."""
-    import rl.results
-    from rl.report import suite_report
+    import report.results
+    from report.tables import suite_report
 
-    monkeypatch.setattr(rl.results, "BOOTSTRAP_REPS", 300)
+    monkeypatch.setattr(report.results, "BOOTSTRAP_REPS", 300)
     folder = tmp_path / "res" / "ladder"
     # PPO learns by the last rung; the joint NIE fails early and succeeds late, everywhere
     at = {

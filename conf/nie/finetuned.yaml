@@ -5,6 +5,6 @@ defaults:
   - override /model: nie
 nie:
   name: finetuned
-  label: pretrained, fine-tuned   # rl.report's tables: "NIE (pretrained, fine-tuned)"
+  label: pretrained, fine-tuned   # the report's tables: "NIE (pretrained, fine-tuned)"
   checkpoint: checkpoints/nie/pretrained.pt
   freeze: false

@@ -6,6 +6,6 @@ defaults:
   - override /model: nie
 nie:
   name: pretrained
-  label: pretrained, frozen   # rl.report tables: "NIE (pretrained, frozen)", as DESIGN.md names it
+  label: pretrained, frozen   # the report's tables: "NIE (pretrained, frozen)", as DESIGN.md names it
   checkpoint: checkpoints/nie/pretrained.pt
   freeze: true           # +nie=finetuned: the same engine, fine-tuned with L_PPO + alpha * L_NIE

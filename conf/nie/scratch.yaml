@@ -5,6 +5,6 @@ defaults:
   - override /model: nie
 nie:
   name: scratch
-  label: joint           # rl.report's tables: "NIE (joint)", the paper's method as DESIGN.md names it
+  label: joint           # the report's tables: "NIE (joint)", the paper's method as DESIGN.md names it
   checkpoint: null
   freeze: false

@@ -5,7 +5,7 @@ defaults:
   - override /model: nie
 nie:
   name: thawed
-  label: pretrained, frozen then joint   # rl.report's tables: "NIE (pretrained, frozen then joint)"
+  label: pretrained, frozen then joint   # the report's tables: "NIE (pretrained, frozen then joint)"
   checkpoint: checkpoints/nie/pretrained.pt
   freeze: true
   unfreeze_at: 10000     # the first third of a 30k-step run

@@ -1,4 +1,4 @@
-"""Suite records as tables with intervals: what ``python -m rl.report dir=results/<suite>`` writes.
+"""Suite records as tables with intervals: what ``python -m report dir=results/<suite>`` writes.
 
 A record (``results/<suite>/<method>/seed<k>.json``, made by ``rl.suite``)
 holds every test episode of one run. A run's score on a metric is its mean
@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from data.atomic import write_json_atomic
+from rl.config import RANDOM
 from rl.metrics import EFFORT_METRICS
 
-RANDOM = "random"  # the method name of a suite's untrained uniform policy (rl.suite's random_baseline)
 BOOTSTRAP_REPS = 5000
 # a probability of improvement's resample runs a Mann-Whitney test per scene (scipy): seconds per
 # thousand, so those intervals take fewer resamples than the means'
 P_IMPROVEMENT_REPS = 2000
-# where python -m rl.report keeps the probabilities of improvement it computed, by the content of the
+# where python -m report keeps the probabilities of improvement it computed, by the content of the
 # two score matrices (git-ignored): a new record then recomputes only its own method's pairs. None
 # (tests, make test-slow): computed every time.
 P_IMPROVEMENT_CACHE: Path | None = None
@@ -352,6 +352,6 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
     versions = sorted({v for s in summary.values() for v in s["code_versions"]})
     lines += [
         "",
-        f"Code: {', '.join(f'`{v}`' for v in versions)}. Regenerate: `python -m rl.report dir=results/{suite}`.",
+        f"Code: {', '.join(f'`{v}`' for v in versions)}. Regenerate: `python -m report dir=results/{suite}`.",
     ]
     return "\n".join(lines) + "\n"

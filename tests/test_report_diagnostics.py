@@ -2,7 +2,7 @@
 
 import pytest
 
-from rl.training_diagnostics import markdown_diagnostics, run_diagnostics, summarise_diagnostics
+from report.diagnostics import markdown_diagnostics, run_diagnostics, summarise_diagnostics
 
 
 def curve(*rows):

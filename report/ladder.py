@@ -3,7 +3,7 @@
 A record of a suite with rungs holds, under ``rungs``, the test of the policy kept at each budget
 (the first update reaching it) and of the final one, each on the same test episodes. At each rung
 the records become the records of that budget (:func:`at_rung`), so the tables, intervals and
-verdicts of :mod:`rl.results` apply to each rung as they do to a suite's final policies. The random
+verdicts of :mod:`report.results` apply to each rung as they do to a suite's final policies. The random
 policy is untrained: the same at every rung. :func:`plot_sample_efficiency` draws IQM SR and SPL with
 their 95 % intervals against env steps, one line per method, with the random policy's and a
 privileged scripted agent's lines (``results/<suite>/scripted.json``, from
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rl.results import RANDOM
+from rl.config import RANDOM
 
 # The paper's Table 1 (ObsNav, SR and SPL %, 10M steps in AI2-THOR): a mark, not a comparison
 PAPER_10M = {"obsnav": {"rgbd": (67.1, 25.7), "nie-scratch": (80.0, 31.3)}}
@@ -49,7 +49,7 @@ def at_rung(records: dict[str, list[dict]], rung: int) -> dict[str, list[dict]]:
 
 def summarise_rungs(records: dict[str, list[dict]]) -> dict:
     """{rung: {"steps": the env steps its policies were kept at, "methods": summarise, "comparisons": ...}}."""
-    from rl.results import summarise, summarise_comparisons
+    from report.results import summarise, summarise_comparisons
 
     out = {}
     for rung in rungs_of(records):  # sorted: in budget order
@@ -74,7 +74,7 @@ def summarise_rungs(records: dict[str, list[dict]]) -> dict:
 
 def markdown_rungs(rungs: dict, suite: str, labels: dict[str, str]) -> str:
     """Per rung: the table of methods with intervals and the verdicts, as for a suite's final policies."""
-    from rl.results import markdown, markdown_comparisons
+    from report.results import markdown, markdown_comparisons
 
     parts = []
     for rung in sorted(rungs, key=int):  # in budget order (summary.json keeps its keys sorted as text)
@@ -101,7 +101,7 @@ def plot_sample_efficiency(rungs: dict, out: Path, title: str, labels: dict[str,
     import matplotlib.pyplot as plt
 
     from data.atomic import save_figure_atomic
-    from rl.plot_style import method_style
+    from rl.plots import method_style
 
     rungs = {rung: rungs[rung] for rung in sorted(rungs, key=int)}  # in budget order
     fig, axes = plt.subplots(1, 2, figsize=(12.5, 4.2))

@@ -1,0 +1,212 @@
+"""What ``python -m report`` writes: a suite's tables and figures, or the paper's table of runs.
+
+A suite (``dir=results/<suite>``): its committed records become README.md (tables with intervals
+and verdicts, per rung for a ladder), summary.json (the statistics, with the digest of the records
+they summarise), curves.png and sample_efficiency.png, and the suite's part of docs/results.md
+(:mod:`report.results`, :mod:`report.ladder`, :mod:`report.diagnostics`). Runs (``runs=[...]``):
+``<runs>/*/eval_<split>.json`` (written by ``python -m rl.eval``) in the layout of the paper's
+tables, one row per method, SR (%), FDT (m) and SPL (%) per task, as markdown and CSV; several
+folders (one per seed) give means over the runs, with each run's SR beside the mean.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cli import config_group, generated_block, renew_generated_block
+from data.atomic import finite_or_none, write_json_atomic, write_text_atomic
+from nie_models import zoo
+from report.diagnostics import markdown_diagnostics, summarise_diagnostics
+from report.ladder import (
+    PAPER_10M,
+    markdown_rungs,
+    plot_sample_efficiency,
+    rungs_of,
+    scripted_reference,
+    summarise_rungs,
+)
+from rl.config import RANDOM
+from rl.plots import plot_curves
+from rl.tasks import TASKS
+
+README_MARK = "report results/{suite}"  # docs/results.md's and README.md's <!-- report results/SUITE --> parts
+
+
+def method_label(method: str) -> str:
+    """A run's row name in the tables, from its folder name's method part: ``<model>[-<nie>[-<engine>]]``.
+
+    The model's label (conf/model) and, for ``+nie=...`` runs, the nie option's
+    (conf/nie): ``nie-pretrained`` is "NIE (pretrained, frozen)"; an engine other
+    than the affine one (``nie.predictor``, the dynamics benchmark's) is named
+    after it: ``nie-pretrained-relational``. A suite's own variant of a model keeps
+    its suffix: ``rgbd-failed-end`` is "PPO (failed-end)". Unknown methods keep their key.
+    """
+    if method == RANDOM:  # a suite's random_baseline
+        return "Random policy"
+    model, _, nie = method.partition("-")
+    nie, _, engine = nie.partition("-")
+    if model not in zoo.model_names():
+        return method
+    if nie and nie not in config_group("nie") and method.replace("-", "_") in zoo.model_names():
+        return zoo.zoo_model(method.replace("-", "_")).label  # a zoo model's own name (nie-detached: nie_detached)
+    label = zoo.zoo_model(model).label
+    if nie and nie not in config_group("nie"):  # a variant of the suite's own (rgbd-failed-end): never two "PPO" rows
+        return f"{label} ({method.partition('-')[2]})"
+    extra = config_group("nie").get(nie, {}).get("label") if nie else None
+    if extra and engine:
+        extra = f"{extra}; {engine} engine"
+    return f"{label} ({extra})" if extra else label
+
+
+def method_order(methods) -> list[str]:
+    """The paper's row order (the zoo's), each model's +nie=... runs after it; unknown methods last."""
+    rows = {name: k for k, name in enumerate(zoo.model_names())} | {RANDOM: -1}  # the floor first
+    return sorted(methods, key=lambda m: (rows.get(m.partition("-")[0], len(rows)), m))
+
+
+def gather(runs, split: str) -> dict:
+    """{task: {method key: [metrics, one per runs folder]}} from <runs>/<task>-<method>/eval_<split>.json.
+
+    ``runs`` is one folder or several (one per seed, say): a method found in
+    several folders gets one entry from each, in the order given.
+    """
+    folders = [Path(runs)] if isinstance(runs, (str, Path)) else [Path(r) for r in runs]
+    table: dict = {}
+    for folder in folders:
+        for path in sorted(folder.glob(f"*/eval_{split}.json")):
+            result = json.loads(path.read_text())
+            task, _, method = path.parent.name.partition("-")
+            table.setdefault(task, {}).setdefault(method, []).append(result["overall"])
+    return table
+
+
+def _cells(results: list[dict]) -> list[str]:
+    """Mean SR, FDT, SPL over the runs; with several runs the SR of each follows in brackets."""
+    mean = {k: float(np.mean([r[k] for r in results])) for k in ("success", "fdt", "spl")}
+    sr = f"{100 * mean['success']:.1f}"
+    if len(results) > 1:
+        sr += " (" + " / ".join(f"{100 * r['success']:.0f}" for r in results) + ")"
+    return [sr, f"{mean['fdt']:.3f}", f"{100 * mean['spl']:.1f}"]
+
+
+def write_tables(table: dict, out: Path, split: str) -> str:
+    methods = method_order({m for t in table.values() for m in t})
+    tasks = [t for t in TASKS if t in table]
+    head = "| method | " + " | ".join(f"{t} SR % | {t} FDT m | {t} SPL % | runs" for t in tasks) + " |"
+    lines = [f"Results on the {split} split (means over runs; SR of each run in brackets)", ""]
+    lines += [head, "|---|" + "---|" * (4 * len(tasks))]
+    rows = []
+    for m in methods:
+        cells = []
+        for t in tasks:
+            results = table[t].get(m)
+            cells += [*_cells(results), str(len(results))] if results else ["", "", "", "0"]
+        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
+        rows.append([method_label(m), *cells])
+    text = "\n".join(lines) + "\n"
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / f"table_{split}.md", text)
+    with open(out / f"table_{split}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", *[f"{t}_{k}" for t in tasks for k in ("sr", "fdt", "spl", "runs")]])
+        w.writerows(rows)
+    return text
+
+
+def records_digest(folder: Path) -> str:
+    """sha256 of a suite's record files (names and bytes): summary.json says which records it summarises."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(folder).glob("*/seed*.json")):
+        digest.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def suite_summary(folder: Path) -> dict:
+    """summary.json of a suite: the bootstrap statistics of its records (the slow part), and their digest."""
+    from report.results import load_records, summarise, summarise_comparisons, summarise_learned_masks
+
+    records = load_records(folder)
+    methods = summarise(records)
+    summary = {
+        "methods": methods,
+        "comparisons": summarise_comparisons(records, summary=methods),
+        "learned_masks": summarise_learned_masks(records),
+    }
+    if rungs_of(records):  # a budget ladder: the same at each rung
+        summary["rungs"] = summarise_rungs(records)
+    if diagnostics := summarise_diagnostics(records):  # runs that logged their gradients
+        summary["diagnostics"] = diagnostics
+    return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}
+
+
+def suite_text(suite: str, summary: dict) -> str:
+    """The text of a suite's README.md (and of its part of the project README), from its summary alone."""
+    from report.results import markdown, markdown_comparisons, markdown_learned_masks
+
+    labels = {m: method_label(m) for m in method_order(summary["methods"])}
+    text = markdown(summary["methods"], suite, labels)
+    if summary.get("comparisons"):
+        text += "\n" + markdown_comparisons(summary["comparisons"], labels)
+    if summary["learned_masks"]:
+        text += "\n" + markdown_learned_masks(summary["learned_masks"], labels)
+    if summary.get("rungs"):
+        text += "\n### The ladder: each rung's test, on the same episodes\n\n" + markdown_rungs(
+            summary["rungs"], suite, labels
+        )
+    if summary.get("diagnostics"):
+        text += "\n### Training diagnostics\n\n" + markdown_diagnostics(summary["diagnostics"], labels)
+    return text
+
+
+def suite_tables(folder: Path) -> tuple[str, dict]:
+    """The text of a suite's README.md and its summary.json, from its records alone."""
+    summary = suite_summary(folder)
+    return suite_text(Path(folder).name, summary), summary
+
+
+def suite_report(folder: Path) -> str:
+    """README.md (the tables with intervals), summary.json and curves.png of a suite's records."""
+    from report.results import load_records
+
+    summaries = finite_or_none(suite_summary(folder))  # strict JSON (no NaN), and the tables are its rendering
+    text = suite_text(Path(folder).name, summaries)
+    write_text_atomic(folder / "README.md", text)
+    write_json_atomic(folder / "summary.json", summaries)
+    records = load_records(folder)
+    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
+    if curves:
+        plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
+    else:  # only untrained baselines so far: no empty axes, and no stale curves of records since removed
+        (folder / "curves.png").unlink(missing_ok=True)
+    if summaries.get("rungs"):
+        plot_ladder(folder, summaries, records)
+    return text
+
+
+def plot_ladder(folder: Path, summary: dict, records: dict) -> None:
+    """sample_efficiency.png: the rungs' IQM SR and SPL, beside the random policy, the privileged
+    scripted agent (where results/<suite>/scripted.json is) and the paper's 10M-step numbers."""
+    task = next(iter(records.values()))[0]["task"]
+    references = {"paper": PAPER_10M.get(task, {})}
+    if RANDOM in summary["methods"]:
+        references["random"] = {k: summary["methods"][RANDOM][f"{k}_iqm"][0] for k in ("success", "spl")}
+    if scripted := scripted_reference(folder):
+        references["scripted"] = scripted["overall"]
+    labels = {m: method_label(m) for m in method_order(summary["methods"])}
+    title = f"suite {folder.name}: test SR and SPL against the training budget"
+    plot_sample_efficiency(summary["rungs"], folder / "sample_efficiency.png", title, labels, references)
+
+
+def readme_block(readme: str, suite: str) -> str | None:
+    """The generated part of the project README for ``suite`` (between its markers), or None."""
+    return generated_block(readme, README_MARK.format(suite=suite))
+
+
+def update_readme(readme_path: Path, folder: Path, text: str) -> bool:
+    """Put ``text`` between the suite's markers in the project README; False if it has none."""
+    return renew_generated_block(readme_path, README_MARK.format(suite=folder.name), text)
