@@ -93,11 +93,20 @@ def scripted_reference(folder: Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
+def scripted_label(policy: str | None) -> str:
+    """The legend of a scripted reference, from its record's ``policy`` ("scripted (privileged): the
+    right push, then End"): what it knows or does, so ObsNav's map-reading agent and ObjPlace's oracle
+    are told apart."""
+    detail = policy.split(": ", 1)[1] if policy and ": " in policy else "knows the map"
+    return f"privileged scripted agent ({detail})"
+
+
 def plot_sample_efficiency(rungs: dict, out: Path, title: str, labels: dict[str, str], references: dict) -> None:
     """IQM SR and SPL (%) with 95 % intervals against env steps, one line per method.
 
-    ``references``: {"random": {"success": x, "spl": y}, "scripted": {...}, "paper": {method: (sr, spl)}}
-    (fractions for random and scripted, % for the paper's); each drawn as a labelled horizontal line."""
+    ``references``: {"random": {"success": x, "spl": y}, "scripted": {...}, "scripted_policy": its record's
+    ``policy``, "paper": {method: (sr, spl)}} (fractions for random and scripted, % for the paper's); each
+    drawn as a labelled horizontal line, one at 100 % inside the axes, not on their frame."""
     import matplotlib.pyplot as plt
 
     from data.atomic import save_figure_atomic
@@ -119,7 +128,7 @@ def plot_sample_efficiency(rungs: dict, out: Path, title: str, labels: dict[str,
             ax.fill_between(x, low, high, color=style["color"], alpha=0.15, lw=0)
         for key, colour, text in (
             ("random", "0.45", "uniform random policy"),
-            ("scripted", "black", "privileged scripted agent (knows the map)"),
+            ("scripted", "black", scripted_label(references.get("scripted_policy"))),
         ):
             if references.get(key):
                 ax.axhline(100 * references[key][metric], color=colour, ls=":", lw=1.2, label=text)
@@ -138,7 +147,8 @@ def plot_sample_efficiency(rungs: dict, out: Path, title: str, labels: dict[str,
         ax.minorticks_off()
         ax.set_xlabel("environment steps (log scale)")
         ax.set_ylabel(f"test {name} %, IQM over runs x scenes (95 % interval)")
-        ax.set_ylim(0, 100)
+        ax.set_ylim(0, 102)  # a reference at 100 % (ObjPlace's oracle) shows above the frame's edge
+        ax.set_yticks(range(0, 101, 20))
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.suptitle(title)

@@ -196,7 +196,7 @@ def plot_ladder(folder: Path, summary: dict, records: dict) -> None:
     if RANDOM in summary["methods"]:
         references["random"] = {k: summary["methods"][RANDOM][f"{k}_iqm"][0] for k in ("success", "spl")}
     if scripted := scripted_reference(folder):
-        references["scripted"] = scripted["overall"]
+        references["scripted"], references["scripted_policy"] = scripted["overall"], scripted.get("policy")
     labels = {m: method_label(m) for m in method_order(summary["methods"])}
     title = f"suite {folder.name}: test SR and SPL against the training budget"
     plot_sample_efficiency(summary["rungs"], folder / "sample_efficiency.png", title, labels, references)

@@ -423,3 +423,29 @@ def test_a_ladder_is_reported_at_each_rung_and_drawn(tmp_path, monkeypatch):
     assert summary["rungs"]["90000"]["methods"]["random"]["success_mean"][0] == pytest.approx(0.25)  # untrained
     assert "#### At 30k env steps (policies kept at 30120 steps)" in text and "#### At 90k env steps" in text
     assert (folder / "sample_efficiency.png").stat().st_size > 20_000
+
+
+def test_a_scripted_reference_at_100_percent_shows_and_says_what_it_is(tmp_path, monkeypatch):
+    """ObjPlace's oracle (the right push, then End) succeeds every time: its line must lie inside the
+    axes, not on their top edge, and its legend must say what it does, not ObsNav's "knows the map"."""
+    import data.atomic
+    from report.ladder import plot_sample_efficiency
+
+    figures = []
+    monkeypatch.setattr(data.atomic, "save_figure_atomic", lambda fig, out: figures.append(fig))
+    point = {"success_iqm": [0.5, 0.4, 0.6], "spl_iqm": [0.5, 0.4, 0.6], "runs": 3}
+    rungs = {
+        "30000": {"steps": [30000], "methods": {"rgbd": point}},
+        "90000": {"steps": [90000], "methods": {"rgbd": point}},
+    }
+    references = {
+        "scripted": {"success": 1.0, "spl": 1.0},
+        "scripted_policy": "scripted (privileged): the right push, then End",
+    }
+    plot_sample_efficiency(rungs, tmp_path / "s.png", "t", {"rgbd": "PPO"}, references)
+    for ax in figures[0].axes[:2]:
+        oracle = [
+            line for line in ax.lines if line.get_label() == "privileged scripted agent (the right push, then End)"
+        ]
+        assert len(oracle) == 1 and list(oracle[0].get_ydata()) == [100, 100]
+        assert ax.get_ylim()[1] > 100
