@@ -6,7 +6,7 @@ the records become the records of that budget (:func:`at_rung`), so the tables, 
 verdicts of :mod:`report.results` apply to each rung as they do to a suite's final policies. The random
 policy is untrained: the same at every rung. :func:`plot_sample_efficiency` draws IQM SR and SPL with
 their 95 % intervals against env steps, one line per method, with the random policy's and a
-privileged scripted agent's lines (``results/<suite>/scripted.json``, from
+privileged scripted agent's lines (``results/<suite>/scripted.json``, from ``bench/objplace_scripted.py`` or
 ``bench/obsnav_scripted.py``) and the paper's 10M-step numbers, each marked for what it is.
 """
 
