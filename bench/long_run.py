@@ -15,7 +15,9 @@ metrics.csv: per update, seconds waiting on the envs (``env_s``) and the rest of
 the update's wall time (``learner_s``: the policy's forwards in the rollout and
 the PPO update). What the training phase spent outside updates is start-up
 (imports, scene builds of the first episodes), checkpoints, rung copies and
-plots. A resumed run's record times its last invocation only: the split says so.
+plots. A resumed run's ``phases_s`` times its last invocation only: the split
+says so, and gives the record's ``train_s`` (rl.train's own clock, summed over
+every invocation to its last checkpoint) where the record has one.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ def split(record: dict, metrics: Path) -> dict:
     evaluations = sorted((k for k in phases if k.startswith("eval")), key=lambda k: (len(k), k))  # step order
     out["evaluations"] = {k: phases[k] for k in evaluations}
     out["eval"] = sum(out["evaluations"].values())
-    out["steps"], out["resumed"] = steps, out["train_other"] < 0
+    out["steps"], out["resumed"] = steps, out["train_other"] < 0 or (record.get("invocations") or 1) > 1
+    out["train_all"], out["invocations"] = record.get("train_s"), record.get("invocations")
     return out
 
 
@@ -64,6 +67,8 @@ def main() -> None:
     print(f"{args.record}: {s['steps']} env steps; {platform['cpu']}, {platform['cores']} cores")
     if s["resumed"]:
         print("  resumed: the updates' seconds span earlier invocations too; this split is not one run's")
+        if s["train_all"] is not None:
+            print(f"  training, all {s['invocations']} invocations {minutes(s['train_all'])}  (rl.train's clock)")
     print(f"  total              {minutes(s['total'])}")
     rate = s["steps"] / max(s["env"] + s["learner"], 1e-9)
     print(f"  training           {minutes(s['train'])}  ({rate:.1f} steps/s in updates)")

@@ -3,7 +3,9 @@
 Both hold the format tag, the run's resolved config, the policy's config
 (all ``ActorCritic`` needs to be rebuilt, without the zoo or a NIE file) and
 its weights; ``checkpoint.pt`` adds ``training``: the optimizer's state, the
-update and step reached, and the minibatch generator's state. ``rl.eval``
+update and step reached, and the minibatch generator's state. Files rl.train
+writes also hold ``wall``: the training's wall seconds to that point, summed over
+the invocations that made it (``rl.train.Run.wall``). ``rl.eval``
 reads either; ``rl.train`` resumes from ``checkpoint.pt``. Files are written to
 a temporary name and renamed, so a kill never leaves a broken one.
 """
@@ -22,7 +24,7 @@ FORMAT = "pushnav-policy-1"
 FILES = ("policy.pt", "checkpoint.pt")  # what rl.eval looks for in a run, in this order
 
 
-def save(path: Path, policy: ActorCritic, config, training: dict | None = None) -> None:
+def save(path: Path, policy: ActorCritic, config, training: dict | None = None, wall: dict | None = None) -> None:
     """``config``: the run's TrainConfig (kept as its plain dict, so that any later code reads it) or dict."""
     from dataclasses import asdict, is_dataclass
 
@@ -33,6 +35,8 @@ def save(path: Path, policy: ActorCritic, config, training: dict | None = None) 
     blob["policy"] = {k: v.cpu() for k, v in policy.state_dict().items()}  # loads on any device
     if training is not None:
         blob["training"] = training
+    if wall is not None:
+        blob["wall"] = wall
     with atomic_path(path) as tmp:
         torch.save(blob, tmp)
 

@@ -246,7 +246,10 @@ def phase_name(args: list[str]) -> str:
 
 
 def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float) -> dict:
-    """The committed trace of one run: what ran, on which code, how it learnt, every test outcome."""
+    """The committed trace of one run: what ran, on which code, how it learnt, every test outcome.
+    ``seconds`` and ``phases_s`` time this invocation of the suite; ``train_s`` is rl.train's own clock,
+    summed over the invocations that trained the policy (a killed run's redone work counted once), and
+    ``invocations`` how many there were."""
     import torch
 
     evaluation = json.loads((folder / "eval_test.json").read_text())
@@ -269,6 +272,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "code_version": code_version(),
         "platform": platform_info() | run_threads(policy["config"]),
         "seconds": round(seconds, 1),
+        **({} if method == RANDOM else {k: policy.get("wall", {}).get(k) for k in ("train_s", "invocations")}),
         "episodes_sha256": episodes_sha256(cfg["suite"]),
         "config": policy["config"],
         "curve": [] if method == RANDOM else read_curve(folder / "metrics.csv"),
@@ -285,8 +289,8 @@ def run_threads(config: dict) -> dict:
 
 
 def rung_results(cfg: dict, method: str, folder: Path) -> dict:
-    """``{"rungs": [...]}``: each eval_at rung's test (the step its policy was kept at, overall, per scene,
-    every episode) and the final policy's, in order of steps; {} for a suite without rungs."""
+    """``{"rungs": [...]}``: each eval_at rung's test (the step its policy was kept at, the training's
+    seconds to it, overall, every episode) and the final policy's, in order of steps; {} for a suite without rungs."""
     import torch
 
     rungs = cfg["suite"].get("eval_at") or []
@@ -296,17 +300,24 @@ def rung_results(cfg: dict, method: str, folder: Path) -> dict:
     for rung in rungs:
         evaluation = json.loads((folder / f"eval_test_step{rung}.json").read_text())
         kept = torch.load(folder / "rungs" / f"step{rung}.pt", map_location="cpu", weights_only=False)
-        out.append(_rung(rung, kept["training"]["global_step"], evaluation))
+        out.append(_rung(rung, kept["training"]["global_step"], evaluation, kept))
     final = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
     last = read_curve(folder / "metrics.csv")[-1]["global_step"]
     evaluation = json.loads((folder / "eval_test.json").read_text())
     if not any(r["global_step"] == int(last) for r in out):
-        out.append(_rung(final["config"]["total_steps"], int(last), evaluation))
+        out.append(_rung(final["config"]["total_steps"], int(last), evaluation, final))
     return {"rungs": out}
 
 
-def _rung(rung: int, step: int, evaluation: dict) -> dict:
-    return {"rung": rung, "global_step": step, "test": evaluation["overall"], "episodes": evaluation["episodes"]}
+def _rung(rung: int, step: int, evaluation: dict, policy: dict) -> dict:
+    """One rung's part of the record; ``train_s``: the training's wall seconds to that policy (rl.train's clock)."""
+    return {
+        "rung": rung,
+        "global_step": step,
+        "train_s": policy.get("wall", {}).get("train_s"),
+        "test": evaluation["overall"],
+        "episodes": evaluation["episodes"],
+    }
 
 
 def read_curve(path: Path) -> list[dict]:

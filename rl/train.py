@@ -77,6 +77,21 @@ class Run:
     global_step: int = 0
     resumed: bool = False
     resume_point: dict | None = None  # rl.resume_point.capture's, from the checkpoint resumed
+    # Wall clock of the training, summed over the invocations that made it, each counted to its last
+    # checkpoint (work redone after a kill counts once): the run's time as if it had not been stopped.
+    # None where a run resumed a checkpoint from before this was kept.
+    seconds_before: float | None = 0.0  # the earlier invocations'
+    invocations: int = 1
+    clock_started: float = 0.0  # time.monotonic() when this invocation's training began
+
+    def train_seconds(self) -> float | None:
+        if self.seconds_before is None:
+            return None
+        return round(self.seconds_before + time.monotonic() - self.clock_started, 1)
+
+    def wall(self) -> dict:
+        """What policy.pt, checkpoints and rung files say of the time the run took to reach them."""
+        return {"train_s": self.train_seconds(), "invocations": self.invocations}
 
 
 def train(cfg: TrainConfig | dict) -> Path:
@@ -93,6 +108,7 @@ def train(cfg: TrainConfig | dict) -> Path:
 def _train(run: Run) -> Path:
     cfg = run.cfg
     run.out.mkdir(parents=True, exist_ok=True)
+    run.clock_started = time.monotonic()
     if run.world_size > 1:  # every rank starts from rank 0's weights; only the seeds of sampling differ
         for tensor in run.policy.state_dict().values():
             dist.broadcast(tensor, 0)
@@ -319,6 +335,8 @@ def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
     load_state(path, run.policy, ckpt["policy"], run.cfg)
     load_state(path, run.optimizer, training["optimizer"], run.cfg)
     run.start_update, run.global_step, run.resumed = training["update"], training["global_step"], True
+    wall = ckpt.get("wall", {})  # none in checkpoints from before runs kept their time: unknown
+    run.seconds_before, run.invocations = wall.get("train_s"), wall.get("invocations", 1) + 1
     if run.rank == 0:  # the other ranks keep their own minibatch order, and start their envs afresh
         run.rng.bit_generator.state = training["rng"]
         run.resume_point = training.get("resume_point")
@@ -368,7 +386,7 @@ def save_rungs(run: Run, steps_before: int) -> None:
     """Keep the policy for each ``eval_at`` rung this update reached (rank 0), with the step it was at."""
     for rung in run.cfg.eval_at:
         if run.rank == 0 and steps_before < rung <= run.global_step:
-            checkpoint.save(rung_file(run.out, rung), run.policy, run.cfg, {"global_step": run.global_step})
+            checkpoint.save(rung_file(run.out, rung), run.policy, run.cfg, {"global_step": run.global_step}, run.wall())
 
 
 def save_checkpoint(run: Run, update_index: int, point: dict) -> None:
@@ -379,7 +397,7 @@ def save_checkpoint(run: Run, update_index: int, point: dict) -> None:
         "rng": run.rng.bit_generator.state,
         "resume_point": point,
     }
-    checkpoint.save(run.out / "checkpoint.pt", run.policy, run.cfg, training)
+    checkpoint.save(run.out / "checkpoint.pt", run.policy, run.cfg, training, run.wall())
 
 
 def finish(run: Run) -> None:
@@ -389,7 +407,7 @@ def finish(run: Run) -> None:
     if run.rank == 0:
         from rl.plots import plot_diagnostics, plot_training
 
-        checkpoint.save(run.out / "policy.pt", run.policy, run.cfg)
+        checkpoint.save(run.out / "policy.pt", run.policy, run.cfg, wall=run.wall())
         plot_training(run.out / "metrics.csv", run.out / "training_curves.png", run_name(run.cfg))
         plot_diagnostics(run.out / "metrics.csv", run.out / "diagnostics.png", run_name(run.cfg))
     if run.world_size > 1:

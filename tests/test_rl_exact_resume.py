@@ -163,10 +163,18 @@ def test_sigkill_and_rerun_gives_the_uninterrupted_run(tmp_path, episodes_file, 
     assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
     os.killpg(proc.pid, signal.SIGKILL)  # the env processes too, as a kill of the job would
     proc.wait()
+    before = rl.checkpoint.load(out / "checkpoint.pt")["wall"]  # the killed invocation, to its last checkpoint
+    began = time.monotonic()
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    rerun_s = time.monotonic() - began
     assert done.returncode == 0, done.stderr[-2000:]
     assert "resumed" in done.stdout
     assert_same_run(out, reference["ppo"])
+    # the policy's training time counts both invocations: the killed one's to its checkpoint, then the rerun
+    wall = rl.checkpoint.load(out / "policy.pt")["wall"]
+    assert wall["invocations"] == 2 and before["invocations"] == 1
+    assert before["train_s"] > 0 and before["train_s"] < wall["train_s"] <= before["train_s"] + rerun_s
+    assert rl.checkpoint.load(reference["ppo"] / "policy.pt")["wall"]["invocations"] == 1
 
 
 def test_a_second_run_in_the_same_folder_is_refused_while_the_first_lives(tmp_path, episodes_file):

@@ -118,7 +118,10 @@ def test_eval_at_keeps_the_policy_of_each_rung_and_rl_eval_tests_it(tmp_path, ep
     train(train_config(episodes_file, out, "total_steps=80", "eval_at=[20,50]"))  # updates of 20 steps
     kept = {r: torch.load(out / "rungs" / f"step{r}.pt", weights_only=False) for r in (20, 50)}
     assert [kept[r]["training"]["global_step"] for r in (20, 50)] == [20, 60]  # the first update reaching it
-    final = torch.load(out / "policy.pt", weights_only=False)["policy"]
+    final_blob = torch.load(out / "policy.pt", weights_only=False)
+    final = final_blob["policy"]
+    # each kept policy says how long the training took to reach it
+    assert 0 < kept[20]["wall"]["train_s"] < kept[50]["wall"]["train_s"] <= final_blob["wall"]["train_s"]
     assert any(not torch.equal(kept[20]["policy"][k], v) for k, v in final.items())
     cfg = OmegaConf.to_container(compose("rl_eval", [f"run={out}", f"episodes={episodes_file}", "count=2"]))
     cfg |= {"videos": 0, "max_episode_steps": 15, "rung": 50}

@@ -52,20 +52,29 @@ def test_plan_covers_the_grid_and_only_picks_a_part(tmp_path, episodes_file):
 
 def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, capsys):
     cfg = suite_config(tmp_path, episodes_file, only="rgbd/1")
+    train = cfg["suite"]["train"]
+    train[train.index("total_steps=20")] = "total_steps=40"  # two updates, a rung after the first
+    cfg["suite"]["eval_at"] = [20]
     [record] = run_suite(cfg)
     data = json.loads(record.read_text())
     assert record == record_path(cfg, "rgbd", 1) and data["method"] == "rgbd" and data["seed"] == 1
     assert data["config"]["seed"] == 1 and data["config"]["task"]["name"] == "objplace"
     assert len(data["episodes"]) == 2 == data["test"]["overall"]["episodes"]
     assert {"success", "spl", "fdt", "pushes", "objects_disturbed"} <= set(data["episodes"][0])
-    assert data["curve"][-1]["global_step"] == 20 and data["code_version"].startswith("pushnav")
+    assert data["curve"][-1]["global_step"] == 40 and data["code_version"].startswith("pushnav")
     import torch
 
     assert data["platform"]["torch"] == torch.__version__ and data["platform"]["cpu"]  # where it was made
     assert data["platform"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     assert data["platform"]["torch_threads"] == 1 == data["config"]["torch_threads"]  # the run's, not the suite's
     assert data["curve"][-1]["grad_norm"] > 0  # the diagnostics travel with the curve
-    assert set(data["phases_s"]) == {"train", "eval"} and sum(data["phases_s"].values()) <= data["seconds"] + 0.2
+    assert set(data["phases_s"]) == {"train", "eval", "eval_step20"}
+    assert sum(data["phases_s"].values()) <= data["seconds"] + 0.2
+    assert 0 < data["train_s"] <= data["phases_s"]["train"] and data["invocations"] == 1  # rl.train's own clock
+    # each rung: the step its policy was kept at, the training's seconds to it, its test
+    assert [(r["rung"], r["global_step"]) for r in data["rungs"]] == [(20, 20), (40, 40)]
+    assert 0 < data["rungs"][0]["train_s"] < data["rungs"][1]["train_s"] == data["train_s"]
+    assert data["rungs"][1]["episodes"] == data["episodes"] and data["rungs"][0]["test"]["episodes"] == 2
     stamp = record.stat().st_mtime_ns
     run_suite(cfg)  # finished: skipped, the record untouched
     assert record.stat().st_mtime_ns == stamp and "1 recorded, 0 to run" in capsys.readouterr().out
