@@ -10,6 +10,8 @@ The new metrics.csv is compared with the record's curve on the columns both have
 policy is evaluated as the suite evaluates it (its ``eval:`` settings, the record's seed). The
 report says whether the run came back bit for bit (what the same platform gives) or is another
 sample (another platform: read it against the record's 95 % bootstrap interval of its test SR).
+A run resumed on another machine than it started on (its record's ``train_platforms`` lists
+both) comes back bit for bit on neither: the report counts it as another platform's.
 Records made before rl.eval gave each episode its own generator (seeded by (seed, episode))
 cannot have their test outcomes reproduced by the current eval on any platform; the report says
 so where the record's code version predates that change.
@@ -195,10 +197,15 @@ def main() -> None:
         "record_platform": record.get("platform"),
         "platform": platform_info(),
     }
-    report["same_platform"] = same_platform(report["record_platform"], report["platform"])
+    # a run resumed on another machine trained on each: no single platform gives it back bit for bit
+    trained_on = record.get("train_platforms") or [report["record_platform"]]
+    report["record_train_platforms"] = trained_on
+    report["same_platform"] = all(same_platform(p, report["platform"]) for p in trained_on)
+    elsewhere = [p for p in trained_on if not same_platform(p, report["record_platform"])]
     lines = [
         f"record: {report['record']} ({name}, {method}, seed {seed}; code {report['record_code_version']})",
         f"  its platform: {describe_platform(report['record_platform'])}",
+        *[f"  also trained on: {describe_platform(p)}" for p in elsewhere],
         f"  this machine: {describe_platform(report['platform'])} (code {report['code_version']})",
         f"  same platform: {'yes' if report['same_platform'] else 'no'}",
     ]

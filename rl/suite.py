@@ -249,7 +249,8 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
     """The committed trace of one run: what ran, on which code, how it learnt, every test outcome.
     ``seconds`` and ``phases_s`` time this invocation of the suite; ``train_s`` is rl.train's own clock,
     summed over the invocations that trained the policy (a killed run's redone work counted once), and
-    ``invocations`` how many there were."""
+    ``invocations`` how many there were; ``train_platforms`` the platforms they ran on (one, unless the
+    run was resumed on another machine: then ``platform``, the suite's, is only the last one's)."""
     import torch
 
     evaluation = json.loads((folder / "eval_test.json").read_text())
@@ -272,7 +273,7 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "code_version": code_version(),
         "platform": platform_info() | run_threads(policy["config"]),
         "seconds": round(seconds, 1),
-        **({} if method == RANDOM else {k: policy.get("wall", {}).get(k) for k in ("train_s", "invocations")}),
+        **({} if method == RANDOM else training_wall(policy)),
         "episodes_sha256": episodes_sha256(cfg["suite"]),
         "config": policy["config"],
         "curve": [] if method == RANDOM else read_curve(folder / "metrics.csv"),
@@ -280,6 +281,16 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "episodes": evaluation["episodes"],
         **learned,
         **rung_results(cfg, method, folder),
+    }
+
+
+def training_wall(policy: dict) -> dict:
+    """What rl.train's policy.pt says of the training's time and platforms (None where it predates them)."""
+    wall = policy.get("wall", {})
+    return {
+        "train_s": wall.get("train_s"),
+        "invocations": wall.get("invocations"),
+        "train_platforms": wall.get("platforms"),
     }
 
 

@@ -33,7 +33,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import gymnasium as gym
@@ -42,6 +42,7 @@ import torch
 import torch.distributed as dist
 
 from cli import UsageError, fail, hydra_command
+from cli.platform_info import platform_info, same_platform
 from data.atomic import own_folder
 from nie_models import zoo
 from nie_models.policy import ActorCritic
@@ -83,6 +84,9 @@ class Run:
     seconds_before: float | None = 0.0  # the earlier invocations'
     invocations: int = 1
     clock_started: float = 0.0  # time.monotonic() when this invocation's training began
+    # the platforms it trained on, each once (cli.platform_info; None: one a checkpoint did not record):
+    # one, unless it was resumed elsewhere, and then no rerun gives it back bit for bit
+    platforms: list = field(default_factory=list)
 
     def train_seconds(self) -> float | None:
         if self.seconds_before is None:
@@ -91,7 +95,7 @@ class Run:
 
     def wall(self) -> dict:
         """What policy.pt, checkpoints and rung files say of the time the run took to reach them."""
-        return {"train_s": self.train_seconds(), "invocations": self.invocations}
+        return {"train_s": self.train_seconds(), "invocations": self.invocations, "platforms": self.platforms}
 
 
 def train(cfg: TrainConfig | dict) -> Path:
@@ -177,6 +181,7 @@ def setup(cfg: TrainConfig | dict, announce: bool = True) -> Run:
     params = [p for p in policy.parameters() if p.requires_grad or thaws]
     optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps, fused=True)  # fused: 5x faster steps on CPU
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
+    run.platforms = [platform_info()]
     if ckpt is not None:
         restore(run, ckpt, announce)
     elif cfg.init_from:
@@ -337,6 +342,14 @@ def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
     run.start_update, run.global_step, run.resumed = training["update"], training["global_step"], True
     wall = ckpt.get("wall", {})  # none in checkpoints from before runs kept their time: unknown
     run.seconds_before, run.invocations = wall.get("train_s"), wall.get("invocations", 1) + 1
+    before, now = wall.get("platforms", [None]), run.platforms[0]
+    if announce and before[-1] is not None and not same_platform(before[-1], now):
+        print(
+            f"{path} was trained on {before[-1]['cpu']} (torch kernels {before[-1]['torch_cpu_capability']}, torch "
+            f"{before[-1]['torch']}); this is {now['cpu']} ({now['torch_cpu_capability']}, torch {now['torch']}): "
+            "the run goes on, but not bit for bit as it would have gone there; its files list both platforms"
+        )
+    run.platforms = before if any(same_platform(p, now) for p in before) else [*before, now]
     if run.rank == 0:  # the other ranks keep their own minibatch order, and start their envs afresh
         run.rng.bit_generator.state = training["rng"]
         run.resume_point = training.get("resume_point")

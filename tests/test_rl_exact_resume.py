@@ -20,6 +20,7 @@ import rl.checkpoint
 import rl.ppo
 import rl.train
 from cli import compose
+from cli.platform_info import platform_info, same_platform
 from rl.env import InteractiveNavEnv
 from rl.train import train
 
@@ -175,6 +176,24 @@ def test_sigkill_and_rerun_gives_the_uninterrupted_run(tmp_path, episodes_file, 
     assert wall["invocations"] == 2 and before["invocations"] == 1
     assert before["train_s"] > 0 and before["train_s"] < wall["train_s"] <= before["train_s"] + rerun_s
     assert rl.checkpoint.load(reference["ppo"] / "policy.pt")["wall"]["invocations"] == 1
+    [platform] = wall["platforms"]  # resumed where it started: one platform
+    assert same_platform(platform, platform_info())
+
+
+def test_a_run_resumed_on_another_platform_says_so_and_lists_both(tmp_path, episodes_file, capsys):
+    out = tmp_path / "run"
+    train(config(*args(episodes_file, out, "vector=sync", "total_steps=20")))
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    elsewhere = ckpt["wall"]["platforms"][0] | {"cpu": "Other CPU", "torch_cpu_capability": "AVX2"}
+    ckpt["wall"]["platforms"] = [elsewhere]  # as if the first invocation ran on another machine
+    torch.save(ckpt, out / "checkpoint.pt")
+    capsys.readouterr()
+    train(config(*args(episodes_file, out, "vector=sync", "total_steps=40")))
+    said = capsys.readouterr().out
+    assert "was trained on Other CPU (torch kernels AVX2" in said and "not bit for bit" in said
+    wall = rl.checkpoint.load(out / "policy.pt")["wall"]
+    assert wall["invocations"] == 2 and wall["platforms"][0] == elsewhere and len(wall["platforms"]) == 2
+    assert same_platform(wall["platforms"][1], platform_info())
 
 
 def test_a_second_run_in_the_same_folder_is_refused_while_the_first_lives(tmp_path, episodes_file):

@@ -12,6 +12,7 @@ from conftest import constant_segmenter
 from omegaconf import OmegaConf
 
 from cli import CONF_DIR, UsageError, compose
+from cli.platform_info import same_platform
 from rl.suite import check_joined, phase_name, plan, prepare, record_path, run_suite
 
 RES = 40
@@ -71,6 +72,8 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
     assert set(data["phases_s"]) == {"train", "eval", "eval_step20"}
     assert sum(data["phases_s"].values()) <= data["seconds"] + 0.2
     assert 0 < data["train_s"] <= data["phases_s"]["train"] and data["invocations"] == 1  # rl.train's own clock
+    [trained_on] = data["train_platforms"]
+    assert same_platform(trained_on, data["platform"])
     # each rung: the step its policy was kept at, the training's seconds to it, its test
     assert [(r["rung"], r["global_step"]) for r in data["rungs"]] == [(20, 20), (40, 40)]
     assert 0 < data["rungs"][0]["train_s"] < data["rungs"][1]["train_s"] == data["train_s"]
