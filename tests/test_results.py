@@ -50,3 +50,34 @@ def test_a_changed_record_changes_the_digest(tmp_path):
 
 def test_there_are_records():
     assert SUITES, "no results/<suite>/<method>/seed<k>.json committed"
+
+
+def ladder(name: str) -> tuple[dict, list[str]]:
+    summary = json.loads((ROOT / "results" / name / "summary.json").read_text())
+    return summary, sorted(summary["rungs"], key=int)
+
+
+def pct(x: float) -> str:
+    return f"{100 * x:.1f}"
+
+
+def test_the_readmes_ladder_figures_are_the_summaries():
+    """The README's prose quotes the ladders' generated tables; a new record that moves them fails here."""
+    readme = " ".join((ROOT / "README.md").read_text().split())  # line wraps aside
+    summary, rungs = ladder("objplace_ladder")
+    final = {}
+    for method in ("rgbd", "nie-pretrained"):
+        means = [summary["rungs"][r]["methods"][method]["success_mean"] for r in rungs]
+        final[method] = pct(means[-1][0])
+        quoted = ", ".join(pct(m[0]) for m in means[:-1]) + f", **{pct(means[-1][0])} % [{pct(means[-1][1])}, "
+        assert quoted + f"{pct(means[-1][2])}]**" in readme, method
+    for r in rungs:  # P(a frozen-NIE run beats a PPO run), rung by rung
+        [vs_ppo] = [c for c in summary["rungs"][r]["comparisons"] if c["versus"] == "rgbd"]
+        p, low, high = vs_ppo["success_p_improvement"]
+        assert f"{p:.2f} [{low:.2f}, {high:.2f}] at {int(r) // 1000}k" in readme, r
+    assert f"{final['rgbd']} % and {final['nie-pretrained']} % test SR at 300k" in readme  # the status
+    obsnav, _ = ladder("obsnav_ladder")
+    ppo = obsnav["rungs"]["300000"]["methods"]["rgbd"]
+    assert (
+        f"{pct(ppo['success_mean'][0])} % test SR at 300k env steps over {len(ppo['per_run_success'])} seeds" in readme
+    )
