@@ -81,3 +81,8 @@ def test_the_readmes_ladder_figures_are_the_summaries():
     assert (
         f"{pct(ppo['success_mean'][0])} % test SR at 300k env steps over {len(ppo['per_run_success'])} seeds" in readme
     )
+    cost = obsnav["rungs"]["300000"]["methods"]["rgbd-failed-end"]  # the failed-End pilot against PPO
+    mean, low, high = (pct(x) for x in cost["success_mean"])
+    assert f"{mean} % [{low}, {high}] test SR at 300k against PPO's {pct(ppo['success_mean'][0])} %" in readme
+    p, low, high = cost["success_p_improvement"]
+    assert f"run) {p:.2f} [{low:.2f}, {high:.2f}] at 300k" in readme
