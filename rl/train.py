@@ -341,15 +341,16 @@ def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
     load_state(path, run.optimizer, training["optimizer"], run.cfg)
     run.start_update, run.global_step, run.resumed = training["update"], training["global_step"], True
     wall = ckpt.get("wall", {})  # none in checkpoints from before runs kept their time: unknown
-    run.seconds_before, run.invocations = wall.get("train_s"), wall.get("invocations", 1) + 1
+    trains = run.start_update < run.num_updates  # a rerun of a finished run trains nothing more here
+    run.seconds_before, run.invocations = wall.get("train_s"), wall.get("invocations", 1) + trains
     before, now = wall.get("platforms", [None]), run.platforms[0]
-    if announce and before[-1] is not None and not same_platform(before[-1], now):
+    if announce and trains and before[-1] is not None and not same_platform(before[-1], now):
         print(
             f"{path} was trained on {before[-1]['cpu']} (torch kernels {before[-1]['torch_cpu_capability']}, torch "
             f"{before[-1]['torch']}); this is {now['cpu']} ({now['torch_cpu_capability']}, torch {now['torch']}): "
             "the run goes on, but not bit for bit as it would have gone there; its files list both platforms"
         )
-    run.platforms = before if any(same_platform(p, now) for p in before) else [*before, now]
+    run.platforms = before if not trains or any(same_platform(p, now) for p in before) else [*before, now]
     if run.rank == 0:  # the other ranks keep their own minibatch order, and start their envs afresh
         run.rng.bit_generator.state = training["rng"]
         run.resume_point = training.get("resume_point")

@@ -194,6 +194,9 @@ def test_a_run_resumed_on_another_platform_says_so_and_lists_both(tmp_path, epis
     wall = rl.checkpoint.load(out / "policy.pt")["wall"]
     assert wall["invocations"] == 2 and wall["platforms"][0] == elsewhere and len(wall["platforms"]) == 2
     assert same_platform(wall["platforms"][1], platform_info())
+    train(config(*args(episodes_file, out, "vector=sync", "total_steps=40")))  # finished: nothing more trained
+    again = rl.checkpoint.load(out / "policy.pt")["wall"]
+    assert again["invocations"] == 2 and again["platforms"] == wall["platforms"]
 
 
 def test_a_second_run_in_the_same_folder_is_refused_while_the_first_lives(tmp_path, episodes_file):
