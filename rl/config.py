@@ -25,7 +25,7 @@ from omegaconf.errors import OmegaConfBaseException
 from cli import UsageError
 from cli.platform_info import native_bf16
 from nie_models.zoo import ZooModel
-from rl.ppo import PPOConfig
+from rl.ppo import PAPER_END_IMITATION, PPOConfig
 from rl.tasks import GenerationConfig, TaskConfig
 from sim.config import MAX_RESOLUTION, WorldConfig
 
@@ -264,6 +264,8 @@ def check_train_config(cfg: TrainConfig) -> torch.device:
     if not cfg.checkpoint_every_s > 0:
         raise UsageError(f"checkpoint_every_s={cfg.checkpoint_every_s!r}; must be a number of seconds > 0")
     cfg.world.validate()  # the camera, actions and physics settings, before anything is written
+    if cfg.ppo.end_imitation is None:  # the paper's code's choice for the task; the run's config holds the number
+        cfg.ppo.end_imitation = PAPER_END_IMITATION[cfg.task.name]
     device = device_from(cfg.device)
     check_amp(cfg.amp, device)
     return device

@@ -49,6 +49,9 @@ Registered with gymnasium when ``rl`` is imported: ``pushnav/ObsNav-v0`` and
   registration adds no ``TimeLimit``).
 - ``segmentation``, ``keypoints``: add those observations (``keypoints``: the
   inputs of the keypoints, see above); ``max_objects`` (16): object slots.
+- ``end_succeeds``: add ``end_succeeds`` (0 or 1): whether End now would
+  succeed (the object, or the agent, within 0.2 m of the target). Privileged:
+  the target of PPO's End term (``ppo.end_imitation``), which no policy reads.
 - ``shuffle`` (True): episodes in a seeded random order; False: file order.
 - ``render_mode``: None or ``"rgb_array"`` (the agent's RGB view).
 """
@@ -65,7 +68,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cli import UsageError
-from rl.metrics import EpisodeTracker
+from rl.metrics import SUCCESS_M, EpisodeTracker
 from rl.tasks import TASKS, EpisodeSpec, load_episode, task_rewards
 from sim.actions import Action
 from sim.catalog import CATEGORIES, NUM_CATEGORIES
@@ -89,6 +92,7 @@ class InteractiveNavEnv(gym.Env):
         resolution: int | None = None,
         max_objects: int = 16,
         rewards: dict[str, float] | None = None,
+        end_succeeds: bool = False,
     ):
         if task not in TASKS:
             raise UsageError(f"task={task!r}; valid tasks: {', '.join(TASKS)}")
@@ -114,6 +118,7 @@ class InteractiveNavEnv(gym.Env):
         self.task, self.episodes, self.max_steps = task, list(episodes), max_steps
         self.shuffle, self.render_mode = shuffle, render_mode
         self.with_segmentation, self.with_keypoints = segmentation, keypoints
+        self.with_end_succeeds = end_succeeds
         self.max_objects = max_objects
         res = config.camera.resolution
         space = {
@@ -127,6 +132,8 @@ class InteractiveNavEnv(gym.Env):
             space["segmentation"] = spaces.Box(0, NUM_CATEGORIES, (res, res), np.uint8)
         if keypoints:
             space |= _keypoint_input_space(res, max_objects)
+        if end_succeeds:
+            space["end_succeeds"] = spaces.Discrete(2)
         self.observation_space = spaces.Dict(space)
         self.action_space = spaces.Discrete(len(Action))
         self._order: np.ndarray | None = None
@@ -246,6 +253,8 @@ class InteractiveNavEnv(gym.Env):
         if self.task == "objplace":
             obj = w.objects[self.spec_now.target_object]
             obs["category"] = CATEGORIES.index(obj.category) + 1
+        if self.with_end_succeeds:  # privileged: the End term's target, never a policy input
+            obs["end_succeeds"] = int(self.tracker.euclidean_to_target() <= SUCCESS_M)
         if self.with_segmentation or self.with_keypoints:
             if visible is None:
                 visible = w.visible_objects(o)

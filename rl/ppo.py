@@ -20,6 +20,7 @@ from cli import UsageError
 from nie_models.nie import nie_loss
 from nie_models.policy import ActorCritic
 from rl.rollout import Rollout
+from sim.actions import Action
 
 ADVANTAGE_NORMS = ("minibatch", "rollout")
 NIE_AVERAGES = ("slot", "transition")
@@ -50,6 +51,12 @@ class PPOConfig:
     gamma: float = 0.99
     gae_lambda: float = 0.95
     max_grad_norm: float = 0.5
+    # weight of the End term: a per-step binary cross-entropy on p(End), whose target is 1 where End
+    # would succeed now (the object, ObjPlace, or the agent, ObsNav, within the success radius) and 0
+    # elsewhere (the paper's code: YesNoImitation with an End-only expert, weight 1, in every ObjPlace
+    # config and none of ObsNav's). 0: no such term. null: the paper's code's choice for the task
+    # (rl.config resolves it before a run starts: 1.0 on ObjPlace, 0 on ObsNav); ppo=paper sets null
+    end_imitation: float | None = 0.0
 
     def __post_init__(self):
         if self.advantage_norm not in ADVANTAGE_NORMS:
@@ -62,6 +69,12 @@ class PPOConfig:
             raise UsageError(f"ppo.value_clip={self.value_clip!r}; must be > 0, or null for no clipping")
         if not self.adam_eps > 0:
             raise UsageError(f"ppo.adam_eps={self.adam_eps!r}; must be > 0")
+        if self.end_imitation is not None and not self.end_imitation >= 0:
+            raise UsageError(f"ppo.end_imitation={self.end_imitation!r}; must be a weight >= 0, or null (the task's)")
+
+
+# the End term's weight in the paper's code, per task (ObjPlace's configs add YesNoImitation, ObsNav's don't)
+PAPER_END_IMITATION = {"objplace": 1.0, "obsnav": 0.0}
 
 
 def gae(
@@ -133,6 +146,8 @@ def minibatch(rollout: Rollout, envs: torch.Tensor) -> dict:
     }
     if rollout.nie_target is not None:
         mb["nie_target"], mb["nie_pushed"] = flat(rollout.nie_target), flat(rollout.nie_pushed)
+    if rollout.end_target is not None:
+        mb["end_target"] = flat(rollout.end_target)
     return mb
 
 
@@ -163,11 +178,26 @@ def losses(model: ActorCritic, mb: dict, cfg: PPOConfig) -> dict:
     if model.config.cpca:
         out["cpca"] = model.cpca_loss(aux, mb["actions"], mb["starts"])
         total = total + model.config.cpca_weight * out["cpca"]
+    if cfg.end_imitation and "end_target" in mb:
+        out["end"] = end_imitation_loss(logits, mb["end_target"])
+        total = total + cfg.end_imitation * out["end"]
     out["total"] = total
     with torch.no_grad():
         out["clipfrac"] = ((ratio - 1).abs() > cfg.clip).float().mean()
         out["approx_kl"] = ((ratio - 1) - (ratio.log())).mean()
     return out
+
+
+def end_imitation_loss(logits: torch.Tensor, end_succeeds: torch.Tensor) -> torch.Tensor:
+    """The End term: binary cross-entropy of p(End) against whether End would succeed at that step
+    (1) or not (0), averaged over every step. log p(End) and log(1 - p(End)) both come from the logits
+    (log-sum-exp over the other actions), so neither is taken of a rounded probability."""
+    log_all = torch.logsumexp(logits, dim=-1)
+    log_end = logits[..., Action.End] - log_all
+    log_not_end = torch.logsumexp(torch.cat([logits[..., : Action.End], logits[..., Action.End + 1 :]], -1), -1)
+    log_not_end = log_not_end - log_all
+    y = end_succeeds.float()
+    return -(y * log_end + (1 - y) * log_not_end).mean()
 
 
 def value_loss(values, old_values, returns, clip: float | None) -> torch.Tensor:

@@ -51,10 +51,19 @@ def reset(envs: gym.vector.VectorEnv, seed: int, policy: ActorCritic, device: to
 class Rollout:
     """T steps of N environments: what the PPO update reads, on the learner's device."""
 
-    def __init__(self, steps: int, obs: dict, state: torch.Tensor, nie_features: int = 0, nie_targets: bool = False):
+    def __init__(
+        self,
+        steps: int,
+        obs: dict,
+        state: torch.Tensor,
+        nie_features: int = 0,
+        nie_targets: bool = False,
+        end_targets: bool = False,
+    ):
         """``obs``: one step of the observations to keep (N, ...); ``state``: the GRU state before the first
         step; ``nie_features``: the size of a frozen engine's output to keep (0: none); ``nie_targets``:
-        keep the NIE's ground truth."""
+        keep the NIE's ground truth; ``end_targets``: keep whether End would have succeeded at each step
+        (the End term's target, the env's ``end_succeeds`` observation)."""
         T, N, device = steps, state.shape[1], state.device
         self.T, self.N = T, N
         self.obs = {k: torch.zeros((T, N, *v.shape[1:]), dtype=v.dtype, device=device) for k, v in obs.items()}
@@ -70,6 +79,7 @@ class Rollout:
         if nie_targets:
             self.nie_target = torch.zeros(T, N, NUM_CATEGORIES, NUM_KEYPOINTS, 3, device=device)
             self.nie_pushed = torch.full((T, N), -1, dtype=torch.long, device=device)
+        self.end_target = torch.zeros(T, N, device=device) if end_targets else None
         self.adv = self.returns = None  # from rl.ppo.advantages
 
     def add(self, t: int, obs: dict, starts, action, logprob, value, reward: np.ndarray, done: np.ndarray) -> None:
@@ -81,9 +91,10 @@ class Rollout:
 
 
 def collect_rollout(
-    policy: ActorCritic, envs: gym.vector.VectorEnv, carry: Carry, steps: int
+    policy: ActorCritic, envs: gym.vector.VectorEnv, carry: Carry, steps: int, end_targets: bool = False
 ) -> tuple[Rollout, Carry, list[dict], float]:
-    """``steps`` steps of every env, actions sampled from ``policy``.
+    """``steps`` steps of every env, actions sampled from ``policy``; with ``end_targets``, also the
+    envs' ``end_succeeds`` of each step (the End term's target).
 
     Returns the rollout, the carry for the next one, the metrics of the episodes
     that ended, and the seconds spent waiting on the envs.
@@ -91,7 +102,8 @@ def collect_rollout(
     n, device, with_nie = envs.num_envs, carry.state.device, policy.nie is not None
     kept = {k: carry.obs[k] for k in policy.input_keys}
     # the NIE's ground truth only where L_NIE trains it (not for a frozen engine, nor RGB-D-K)
-    rollout = Rollout(steps, kept, carry.state, policy.nie.out_dim if policy.nie_frozen else 0, policy.learns_nie)
+    frozen_features = policy.nie.out_dim if policy.nie_frozen else 0
+    rollout = Rollout(steps, kept, carry.state, frozen_features, policy.learns_nie, end_targets)
     obs, state, starts = carry.obs, carry.state, carry.starts
     ended, env_s = [], 0.0
     for t in range(steps):
@@ -104,6 +116,8 @@ def collect_rollout(
         env_s += time.perf_counter() - t_env
         done = np.logical_or(term, trunc)
         rollout.add(t, obs, starts, action, dist.log_prob(action), value, reward, done)
+        if rollout.end_target is not None:  # whether End at obs (before this action) would have succeeded
+            rollout.end_target[t] = obs["end_succeeds"]
         if rollout.nie_features is not None:  # a frozen engine: the update reuses its output
             rollout.nie_features[t] = aux["nie_summary"]
         next_t = observe(next_obs, device, with_nie)

@@ -33,6 +33,7 @@ METRICS_COLUMNS = [
     "entropy",
     "nie_loss",
     "cpca_loss",
+    "end_loss",  # the End term (ppo.end_imitation), blank without it
     # diagnostics (rl.ppo.update): every update
     "grad_norm",  # of the summed gradient, before the clip
     "clip_factor",  # what the clip multiplied it by (1: not clipped)
@@ -74,7 +75,8 @@ class RunLog:
             for k in ("success", "spl", "fdt")
         )
         sps = steps / wall
-        losses = [values["policy"], values["value"], values["entropy"], values.get("nie", ""), values.get("cpca", "")]
+        losses = [values["policy"], values["value"], values["entropy"]]
+        losses += [values.get("nie", ""), values.get("cpca", ""), values.get("end", "")]
         row = [update, global_step, f"{sps:.1f}", f"{env_s:.3f}", f"{wall - env_s:.3f}", len(self.recent), sr, spl, fdt]
         diagnostics = [values.get(k, "") for k in DIAGNOSTICS]
         self.writer.writerow([*row, values["reward"], values["lr"], *losses, *diagnostics])

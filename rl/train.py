@@ -128,7 +128,9 @@ def _train(run: Run) -> Path:
             thaw_engine(run)
             t0 = time.perf_counter()
             with env_threads(envs):
-                rollout, carry, ended, env_s = collect_rollout(run.policy, envs, carry, run.ppo.rollout)
+                rollout, carry, ended, env_s = collect_rollout(
+                    run.policy, envs, carry, run.ppo.rollout, end_targets=bool(run.ppo.end_imitation)
+                )
             advantages(rollout, run.ppo)
             diagnose = bool(cfg.diagnostics_every) and upd % cfg.diagnostics_every == 0
             stats = update(run.policy, run.optimizer, rollout, run.ppo, run.rng, cfg.amp, diagnose)
@@ -227,7 +229,7 @@ def make_policy(cfg: TrainConfig) -> ActorCritic:
 
 
 def make_envs(cfg: TrainConfig, episodes, policy: ActorCritic, device: torch.device) -> gym.vector.VectorEnv:
-    needs = zoo.needs(policy.config)
+    needs = zoo.needs(policy.config) | {"end_succeeds": bool(cfg.ppo.end_imitation)}  # the End term's target
     rewards = asdict(cfg.task.rewards)
 
     def make():

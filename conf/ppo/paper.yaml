@@ -7,3 +7,4 @@ advantage_norm: rollout
 value_clip: 0.1
 nie_average: transition
 num_minibatches: 1
+end_imitation: null          # the End term where the paper's code has it: 1.0 on ObjPlace (YesNoImitation), off on ObsNav

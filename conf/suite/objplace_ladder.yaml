@@ -15,7 +15,8 @@ methods:
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
 eval_at: [30000, 100000, 150000]
 random_baseline: true
-train: [episodes=episodes/objplace_ladder/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=100,
+# Its records predate the End term that ppo=paper now holds on ObjPlace: ppo.end_imitation=0 keeps them its runs.
+train: [episodes=episodes/objplace_ladder/train.jsonl, ppo=paper, ppo.end_imitation=0, total_steps=300000, max_episode_steps=100,
         num_envs=8, vector=sync, torch_threads=1, progress=false, checkpoint_every_s=300]
 eval: [episodes=episodes/objplace_small/test.jsonl, count=250, max_episode_steps=100, videos=0, torch_threads=1]
 learned_seg: []
