@@ -34,7 +34,7 @@ from rl import checkpoint
 from rl.config import EvalConfig, as_eval_config, check_seed, device_from
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
-from rl.metrics import EPISODE_METRICS
+from rl.metrics import EPISODE_METRICS, OBJPLACE_METRICS
 from rl.perception import MODES, LearnedMasks
 from rl.rollout import observe
 from sim.actions import Action
@@ -264,7 +264,8 @@ def evaluate_job(job: EvalJob, count: int, workers: int = 1, threads: int = 1) -
 
 def summarise(results: list[dict]) -> dict:
     def mean(rows):
-        return {m: float(np.mean([r[m] for r in rows])) for m in EPISODE_METRICS} | {"episodes": len(rows)}
+        names = EPISODE_METRICS + tuple(m for m in OBJPLACE_METRICS if rows and all(m in r for r in rows))
+        return {m: float(np.mean([r[m] for r in rows])) for m in names} | {"episodes": len(rows)}
 
     scenes = sorted({r["scene"] for r in results})
     return {

@@ -35,6 +35,8 @@ if TYPE_CHECKING:  # (the tables' code reads the names below without loading a p
 # what each test episode reports and rl.eval averages, per scene and overall (EpisodeTracker.metrics)
 EFFORT_METRICS = ("pushes", "objects_disturbed", "displacement_m", "effort_efficiency", "ins")
 EPISODE_METRICS = ("success", "fdt", "spl", "steps", *EFFORT_METRICS)
+# ObjPlace's too: why agents fail there (the paper: other objects pushed into the object's way)
+OBJPLACE_METRICS = ("distractors_moved", "route_blocked")
 
 SUCCESS_M = 0.2
 DISTURBED_M = 0.01  # an object counts as disturbed when it ends this far from where it started
@@ -120,10 +122,24 @@ class EpisodeTracker:
             "effort_efficiency": own / (own + displaced) if own + displaced > 0 else 1.0,
         }
 
+    def _objplace_metrics(self) -> dict:
+        """The other objects that end more than DISTURBED_M from where they started, and whether the
+        object's way to the target is blocked at the end: no path on the grid from its nearest free cell
+        to the target with the other objects where they are (the agent's footprint stands for the
+        object's; 1.0 blocked, 0.0 open)."""
+        moved = np.linalg.norm(self.world.object_poses()[:, :3] - self.start_xyz, axis=1) > DISTURBED_M
+        moved[self.spec.target_object] = False
+        grid, x_y = self.world.grid, self._subject_xy()
+        cell = grid.nearest_free_cell(*x_y)
+        start = grid.center(*cell) if cell is not None else x_y
+        open_ = grid.reachable_without(start, self.spec.target, [self.spec.target_object + 1])
+        return {"distractors_moved": int(moved.sum()), "route_blocked": float(not open_)}
+
     def metrics(self) -> dict:
         """SR (as 0/1), FDT (m), SPL for this episode."""
         L = self.spec.shortest_path_m
         spl = float(self.success) * L / max(self.path_m, L) if L > 0 else float(self.success)
+        task_metrics = self._objplace_metrics() if self.task == "objplace" else {}
         return {
             "success": float(self.success),
             "fdt": float(self.distance),
@@ -134,6 +150,7 @@ class EpisodeTracker:
             "pushes": self.pushes,
             **(effort := self._disturbance()),
             "ins": (spl + effort["effort_efficiency"]) / 2,
+            **task_metrics,
             "episode_id": self.spec.episode_id,
             "scene": self.spec.scene,
         }

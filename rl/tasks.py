@@ -29,6 +29,7 @@ import numpy as np
 from omegaconf import MISSING
 
 from cli import UsageError, config_group
+from rl.pushing import make_push, object_cost_to_go, push_from
 from sim.actions import PUSH_DIRECTIONS, Action
 from sim.catalog import CATEGORIES, split_variants
 from sim.scenes import scene_spec
@@ -113,6 +114,13 @@ class GenerationConfig:
     # ObjPlace with target_pushes: the pushes those may be (Action names); null: any of the four.
     # [PushAhead]: the target straight on past the object, a rung below any direction
     target_push_actions: list[str] | None = None
+    # ObjPlace without target_pushes: the target is where simulated pushes toward a point drawn
+    # min-max_distance_m from the object leave it (each push the one of the four world directions that
+    # brings it closest, until none does), not the drawn point. A push slides an object a fixed
+    # 0.3-0.85 m along one of four directions, so most points lie out of any push sequence's reach
+    # within the 0.2 m success radius. false: the drawn point itself (records made before this setting)
+    reachable_target: bool = True
+    max_target_pushes: int = 30  # with reachable_target: pushes simulated toward the drawn point at most
 
     def __post_init__(self):
         valid = [a.name for a in PUSH_DIRECTIONS]
@@ -339,10 +347,30 @@ def generate_objplace(world: World, scene: str, seed: int, index: int, cfg: Gene
         return None
     target = tuple(float(v) for v in far[rng.integers(len(far))])
     obj_xy = _cell_centre(world, obj_cell)
+    if cfg.reachable_target:
+        # the distractors that stand anywhere first, so the pushes that find the target go past them; then
+        # those in the way, on the object's path to it
+        in_way = min(cfg.distractors_in_way, cfg.distractors)
+        others = [c for c in CATEGORIES if c != obj.category]
+        variants = split_variants(spec.split)
+        if not all(
+            world.spawn_random_objects(1, rng, variants=variants, categories=others)
+            for _ in range(cfg.distractors - in_way)
+        ):
+            return None
+        target = _reachable_target(world, (agent.x, agent.y), target, cfg)
+        if target is None or not _spawn_in_way(world, rng, others, obj_xy, target, variants, in_way):
+            return None
+        # in the object's way, not the agent's: from its start the agent can still get to a push of it
+        here = grid.cell_of(agent.x, agent.y)
+        can_push = any(push_from(world, 1, quarter, here) is not None for quarter in range(4))
+        world.place_agent(agent.x, agent.y, agent.yaw, check_free=False)
+        if not can_push:
+            return None
+    elif not _spawn_distractors(world, rng, obj.category, obj_xy, target, split_variants(spec.split), cfg):
+        return None
     length = grid.geodesic((agent.x, agent.y), obj_xy) + grid.geodesic(obj_xy, target)
     if not np.isfinite(length):
-        return None
-    if not _spawn_distractors(world, rng, obj.category, obj_xy, target, split_variants(spec.split), cfg):
         return None
     poses = world.object_poses()
     objects = _object_entries(world, poses)
@@ -368,7 +396,10 @@ def _objplace_by_pushes(world: World, spec, seed, index, cfg: GenerationConfig, 
     if obj_cell is None or cfg.distractors_in_way:
         return None  # "in the way" needs a path to the target, which isn't known before the pushes
     for quarter in rng.permutation(4):
-        agent = world.place_agent(agent.x, agent.y, float(quarter) * math.pi / 2)
+        try:
+            agent = world.place_agent(agent.x, agent.y, float(quarter) * math.pi / 2)
+        except ValueError:
+            return None  # the object's cells (its footprint grown by the agent's radius) cover the agent's
         if world.visible_objects()[0]:
             break
     else:
@@ -393,8 +424,10 @@ def _objplace_by_pushes(world: World, spec, seed, index, cfg: GenerationConfig, 
         load_episode(world, draft)
     except ValueError:
         return None
+    previous = None
     for _ in range(cfg.target_pushes):
-        if not _push_object_zero(world, rng, cfg.target_push_actions):
+        previous = _push_object_zero(world, rng, cfg.target_push_actions, previous)
+        if previous is None:
             return None
     target = tuple(float(v) for v in world.object_poses()[0][:2])
     if not cfg.min_distance_m <= math.dist(target, start_xy) <= cfg.max_distance_m:
@@ -407,19 +440,65 @@ def _objplace_by_pushes(world: World, spec, seed, index, cfg: GenerationConfig, 
     return replace(draft, target=target, shortest_path_m=float(length))
 
 
-def _push_object_zero(world: World, rng, actions: list[str] | None = None) -> bool:
+def _reachable_target(world: World, agent_xy, goal, cfg: GenerationConfig) -> tuple[float, float] | None:
+    """Where pushes the agent can make, from its start, leave object 0 on the way to ``goal``: each the
+    one (of the four directions, stood for as rl.pushing finds, moving no other object) that brings it
+    closest, until none brings it 5 cm closer. The target of an episode that a push sequence is known to
+    solve (the distractors in the way, placed after, aside). None if that is not min-max_distance_m from
+    the object's start or not on a free cell. The world is left as it was."""
+    snapshot, grid, home = world.save_objects(), world.grid, world.agent_pose
+    start = world.object_poses()[0][:2].copy()
+    here = grid.cell_of(*agent_xy)
+    try:
+        cost = object_cost_to_go(grid, start, goal)
+        for _ in range(cfg.max_target_pushes):
+            tried = []
+            for quarter in range(4):
+                push = push_from(world, 1, quarter, here)
+                if push is None:
+                    continue
+                before = world.save_objects()
+                ok, disturbed = make_push(world, push)
+                if ok and not disturbed:
+                    tried.append((object_cost_to_go(grid, world.object_poses()[0][:2], goal), quarter, push))
+                world.restore_objects(before)
+            best = min(tried, key=lambda t: t[:2]) if tried else None
+            if best is None or best[0] > cost - 0.05:
+                break
+            cost, _, push = best
+            make_push(world, push)  # (restored and made again: within the solver's jitter)
+            here = push.cell
+        end = world.object_poses()[0][:2].copy()
+    finally:
+        world.restore_objects(snapshot)
+        world.place_agent(home.x, home.y, home.yaw, home.horizon, check_free=False)
+    if not cfg.min_distance_m <= math.dist(end, start) <= cfg.max_distance_m:
+        return None
+    if not grid.is_free(*grid.cell_of(*end), with_movables=False):  # (FDT is a geodesic to the target's cell)
+        return None
+    return float(end[0]), float(end[1])
+
+
+OPPOSITE = {Action.PushAhead: Action.PushBack, Action.PushBack: Action.PushAhead}
+OPPOSITE |= {Action.PushLeft: Action.PushRight, Action.PushRight: Action.PushLeft}
+
+
+def _push_object_zero(world: World, rng, actions: list[str] | None = None, previous: Action | None = None):
     """One push, in a random direction among those that move the episode's object (object 0) and no
-    other object by more than a centimetre; False if none does."""
+    other object by more than a centimetre, never the one that would undo ``previous`` (so that several
+    pushes walk away from the start); the push made, or None if none does."""
     directions = list(PUSH_DIRECTIONS) if actions is None else [Action.parse(a) for a in actions]
     for k in rng.permutation(len(directions)):
+        if previous is not None and directions[k] == OPPOSITE[previous]:
+            continue
         snapshot = world.save_objects()
         before = world.object_poses()[:, :3]
         result = world.step(directions[k])
         moved = np.linalg.norm(world.object_poses()[:, :3] - before, axis=1)
         if result.success and moved[0] > 0.05 and (moved[1:] <= 0.01).all():
-            return True
+            return directions[k]
         world.restore_objects(snapshot)
-    return False
+    return None
 
 
 IN_WAY_CLEARANCE_M = 0.6  # a distractor "in the way" stands at least this far from the object and the target
@@ -461,6 +540,30 @@ def _spawn_distractors(world: World, rng, category: str, obj_xy, target, variant
             world.remove_last_object()
             return False
     return True
+
+
+def _spawn_in_way(world: World, rng, others, obj_xy, target, variants, count: int) -> bool:
+    """``count`` objects of ``others`` on the object's path to the target, at least IN_WAY_CLEARANCE_M from
+    both ends, none on the target cell; False if they don't fit."""
+    grid = world.grid
+    target_cell = grid.cell_of(*target)
+    path = [_cell_centre(world, c) for c in grid.path(obj_xy, target)]
+    in_way = [p for p in path if min(math.dist(p, obj_xy), math.dist(p, target)) >= IN_WAY_CLEARANCE_M]
+    placed = 0
+    for k in rng.permutation(len(in_way)):
+        if placed == count:
+            break
+        x, y = in_way[k]
+        try:
+            other, variant = others[rng.integers(len(others))], int(rng.choice(variants))
+            world.spawn_object(other, variant, float(x), float(y), float(rng.uniform(0, 2 * math.pi)))
+        except ValueError:
+            continue
+        if not grid.is_free(*target_cell, with_movables=True):
+            world.remove_last_object()
+            continue
+        placed += 1
+    return placed == count and grid.is_free(*target_cell, with_movables=True)
 
 
 def _object_entries(world: World, poses: np.ndarray) -> tuple:

@@ -226,14 +226,18 @@ class World:
         self._remove_last_object()
         self.grid.set_object_cells(len(self.objects) + 1, np.zeros((0, 2), dtype=np.int64))
 
-    def save_objects(self) -> list[tuple]:
-        """A snapshot of every object's pose and velocity, for :meth:`restore_objects`."""
-        return self._snapshot()
+    def save_objects(self) -> tuple[list[tuple], dict]:
+        """A snapshot of every object's pose and velocity and the grid cells each blocks, for
+        :meth:`restore_objects`."""
+        return self._snapshot(), {o.id: self.grid.object_cells(o.id).copy() for o in self.objects}
 
-    def restore_objects(self, snapshot: list[tuple]) -> None:
-        """Put every object back where a snapshot saw it (the grid follows)."""
-        self._restore(snapshot)
-        self._update_object_cells(self.objects)
+    def restore_objects(self, snapshot: tuple[list[tuple], dict]) -> None:
+        """Put every object back where a snapshot saw it, and the grid cells they block with them (the
+        cells are a function of the poses: restored, not computed again, which costs more than a push)."""
+        bodies, cells = snapshot
+        self._restore(bodies)
+        for object_id, blocked in cells.items():
+            self.grid.set_object_cells(object_id, blocked)
 
     def set_state(self, objects: list[tuple[str, int]], poses: np.ndarray, agent: np.ndarray) -> None:
         """Put objects and the agent exactly where a record saw them, for re-rendering.
@@ -332,11 +336,15 @@ class World:
                     why = f"{tries} places tried {where}; the last: {err}"
         return None, why
 
-    def place_agent(self, x: float, y: float, yaw: float = 0.0, horizon: float | None = None) -> AgentPose:
-        """Put the agent on the cell containing (x, y); yaw snaps to 90 degrees, horizon to 30."""
+    def place_agent(
+        self, x: float, y: float, yaw: float = 0.0, horizon: float | None = None, check_free: bool = True
+    ) -> AgentPose:
+        """Put the agent on the cell containing (x, y); yaw snaps to 90 degrees, horizon to 30.
+        ``check_free=False``: also on a cell an object now blocks (to put back a pose the agent held when
+        an object came to rest against it)."""
         self._require_scene()
         i, j = self.grid.cell_of(x, y)
-        if not self.grid.is_free(i, j, with_movables=True):
+        if check_free and not self.grid.is_free(i, j, with_movables=True):
             raise UsageError(
                 f"cannot place the agent at ({x:.2f}, {y:.2f}): cell ({i}, {j}) is blocked or outside the room"
             )
@@ -493,7 +501,16 @@ class World:
         fwd, right = PUSH_DIRECTIONS[action]
         forward_xy = np.array([math.cos(a.yaw), math.sin(a.yaw)])
         right_xy = np.array([math.sin(a.yaw), -math.cos(a.yaw)])
-        direction = fwd * forward_xy + right * right_xy
+        return self.push_object(target.id, fwd * forward_xy + right * right_xy)
+
+    def push_object(self, object_id: int, direction: np.ndarray):
+        """The physics of a push alone: object ``object_id`` gets the push's change of velocity along the
+        unit vector ``direction`` (x, y, world frame), the scene runs until at rest, and a push that ends
+        in a physics anomaly is rolled back. No reach or visibility check: :meth:`step` makes those and
+        picks the object. Returns (success, message, object id, anomalies, physics steps). For planners and
+        privileged references that try pushes in the world (``save_objects``/``restore_objects`` around)."""
+        target = self.objects[object_id - 1]
+        direction = np.asarray(direction, dtype=np.float64)
         cfg = self.config.actions
         delta_v = cfg.push_force_n * cfg.push_duration_s
         if cfg.push_mode == "force":

@@ -77,3 +77,33 @@ def test_every_scene_is_furnished_for_its_type_and_leaves_connected_floor(name):
     free = plan_free_cells(spec.width, spec.depth, rects)
     assert free.sum() >= 0.35 * free.size
     assert np.isclose(spec.width % 0.25, 0) and np.isclose(spec.depth % 0.25, 0)
+
+
+def test_restored_objects_block_the_cells_their_poses_give():
+    """restore_objects puts the grid's object cells back from the snapshot: they must be what the poses
+    give when computed afresh (ObsNav's solvability search and the pushers rely on it)."""
+    import numpy as np
+
+    from sim.actions import Action
+    from sim.config import WorldConfig
+    from sim.world import World
+
+    cfg = WorldConfig()
+    cfg.camera.resolution = 40
+    with World(cfg) as world:
+        world.load_scene("bedroom_02")
+        rng = np.random.default_rng(3)
+        world.place_agent_random(rng)
+        ids = world.spawn_random_objects(5, rng)
+        snapshot = world.save_objects()
+        before = {i: world.grid.object_cells(i).copy() for i in ids}
+        for object_id in ids:  # push each, so that cells change
+            world.push_object(object_id, np.array([1.0, 0.0]))
+        assert any(not np.array_equal(before[i], world.grid.object_cells(i)) for i in ids)
+        world.restore_objects(snapshot)
+        restored = {i: world.grid.object_cells(i).copy() for i in ids}
+        world._update_object_cells(world.objects)  # computed afresh from the poses
+        for i in ids:
+            assert np.array_equal(restored[i], world.grid.object_cells(i)), i
+            assert np.array_equal(restored[i], before[i]), i
+        assert world.step(Action.RotateLeft).success
