@@ -1,8 +1,10 @@
-# python -m rl.suite suite=<name> [jobs=2] [only=method[/seed]]
-# Every setting, with its default and what it means: rl.config.SuiteConfig; the suites: conf/suite/.
+# python -m rl.suite suite=<name> [jobs=2] [only=method[/seed]] [launcher=threads|local|slurm]
+# Every setting, with its default and what it means: rl.config.SuiteConfig (launcher.*: LauncherConfig);
+# the suites: conf/suite/; the launchers: conf/launcher/.
 defaults:
   - rl_suite_schema
   - suite: obsnav_small
+  - launcher: threads
   - _self_
 
 hydra:

@@ -160,17 +160,87 @@ class SuiteSpec:
     # budget: one table then compares them all (ablations_small's runs join obsnav_small's PPO and NIEs)
     records_in: str | None = None
 
+    def __post_init__(self) -> None:
+        """What the grid's names must be, in one line each, before anything runs."""
+        if any(v == MISSING for v in (self.name, self.methods, self.seeds)):
+            return  # a schema being composed, not a suite
+        methods = list(self.methods)
+        if RANDOM in methods:
+            raise UsageError(f"suite {self.name}: {RANDOM!r} is no method to train; say random_baseline: true")
+        if bad := [m for m in methods if not m or "/" in m or "," in m]:
+            raise UsageError(f"suite {self.name}: method names {bad} hold '/' or ','; only= could not name them")
+        for key in ("method_seeds", "learned_seg"):
+            if unknown := [m for m in getattr(self, key) if m not in self.methods]:
+                raise UsageError(f"suite {self.name}: {key} names {unknown}, not methods; valid: {methods}")
+        for seeds in [self.seeds, *self.method_seeds.values()]:
+            if not seeds or len(set(seeds)) != len(seeds):
+                raise UsageError(f"suite {self.name}: seeds {list(seeds)}; must be distinct, at least one")
+            for seed in seeds:
+                check_seed(seed)
+
+
+LAUNCHERS = ("threads", "local", "slurm")
+
+
+@dataclass
+class LauncherConfig:
+    """``launcher=threads|local|slurm`` (``conf/launcher``) and ``launcher.*``: where rl.suite runs its
+    cells, one job per (method, seed) that trains, evaluates and records it (rl.launcher)."""
+
+    # threads: subprocesses of rl.suite itself; local: submitit's local executor (a job per cell, on this
+    # machine); slurm: a Slurm job array, one task per cell
+    name: str = "threads"
+    folder: str | None = None  # submitit's jobs (scripts, pickles, logs); default <runs>/<suite>/submitit
+    # a job's time limit (Slurm's --time, whole minutes; local: its timeout); near it the job checkpoints
+    # and is requeued, and goes on where it stopped
+    time_min: float = 1440.0
+    signal_delay_s: int = 120  # SIGUSR2 comes this long before the time limit: time to end an update and save
+    max_requeues: int = 30  # times a job may be requeued after its time limit (preemptions do not count)
+    partition: str | None = None  # slurm: the partition (null: the cluster's default)
+    cpus_per_task: int = 2  # slurm: CPUs of each cell's job
+    mem_gb: float = 16.0  # slurm: memory of each cell's job
+    sbatch: dict[str, str] = field(default_factory=dict)  # slurm: more sbatch options (account, qos, constraint)
+    setup: list[str] = field(default_factory=list)  # shell lines a job runs first (module load ..., source ...)
+    python: str | None = None  # the interpreter jobs run (null: this one, as sys.executable names it)
+    wait: bool = False  # slurm: wait for the array to end and report each cell (false: submit and return)
+
+    def __post_init__(self) -> None:
+        if self.name not in LAUNCHERS:
+            raise UsageError(f"launcher={self.name!r}; valid: {', '.join(LAUNCHERS)}")
+        if not self.time_min > 0:
+            raise UsageError(f"launcher.time_min={self.time_min!r}; must be minutes > 0")
+        if self.name == "slurm" and (self.time_min != int(self.time_min) or self.time_min < 1):
+            raise UsageError(f"launcher.time_min={self.time_min!r}: Slurm takes whole minutes, at least 1")
+        if not 0 < self.signal_delay_s < 60 * self.time_min:
+            raise UsageError(
+                f"launcher.signal_delay_s={self.signal_delay_s!r}; must be seconds > 0 and below the time limit "
+                f"(launcher.time_min={self.time_min:g} min)"
+            )
+        for key in ("max_requeues", "cpus_per_task"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < (key == "cpus_per_task"):
+                raise UsageError(f"launcher.{key}={value!r}; must be an integer >= {int(key == 'cpus_per_task')}")
+        if not self.mem_gb > 0:
+            raise UsageError(f"launcher.mem_gb={self.mem_gb!r}; must be > 0")
+
 
 @dataclass
 class SuiteConfig:
     """Every setting of ``python -m rl.suite suite=<name>`` (conf/rl_suite.yaml composes it)."""
 
     suite: SuiteSpec = MISSING  # the config group conf/suite
-    jobs: int = 1  # runs trained side by side on this machine (each with torch_threads=1)
-    only: str | None = None  # "method" or "method/seed": one part of the grid (for a Hydra launcher's -m)
+    # cells (method, seed) run at a time: threads or local jobs on this machine (each run with its own
+    # torch_threads), or the Slurm array's parallelism (--array=...%jobs)
+    jobs: int = 1
+    only: str | None = None  # "method" or "method/seed": one part of the grid
     runs: str = "runs/suites"  # run folders (checkpoints, logs): git-ignored
     results: str = "results"  # one small committed record per finished run: results/<suite>/<method>/seed<k>.json
     dry_run: bool = False  # print what would run, run nothing
+    launcher: LauncherConfig = field(default_factory=LauncherConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            raise UsageError(f"jobs={self.jobs!r}; must be an integer >= 1")
 
 
 _store = ConfigStore.instance()

@@ -46,7 +46,7 @@ from cli.platform_info import platform_info, same_platform
 from data.atomic import own_folder
 from nie_models import zoo
 from nie_models.policy import ActorCritic
-from rl import checkpoint, resume_point
+from rl import checkpoint, resume_point, stop
 from rl.config import TrainConfig, as_train_config, check_train_config
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
@@ -116,7 +116,9 @@ def _train(run: Run) -> Path:
     if run.world_size > 1:  # every rank starts from rank 0's weights; only the seeds of sampling differ
         for tensor in run.policy.state_dict().values():
             dist.broadcast(tensor, 0)
-    envs = make_envs(cfg, run.episodes, run.policy, run.device)
+    with stop.blocked():  # env processes never take the stop signal (rl.stop)
+        envs = make_envs(cfg, run.episodes, run.policy, run.device)
+    stopping = stop.listen() if run.world_size == 1 else stop.Request()  # SIGUSR2: checkpoint, then exit
     carry = reset(envs, cfg.seed * 1000 + run.rank * 100, run.policy, run.device)
     log = open_log(run)
     if run.resume_point is not None:  # the envs, the carry and every generator as the checkpoint left them
@@ -141,10 +143,13 @@ def _train(run: Run) -> Path:
                 log.record(
                     upd + 1, run.global_step, run.steps_per_update, timing, ended, stats | {"lr": lr, "reward": reward}
                 )
-                if checkpoint_due(run, upd, time.monotonic() - last_save):
+                if checkpoint_due(run, upd, time.monotonic() - last_save) or stopping.asked:
                     save_checkpoint(run, upd + 1, resume_point.capture(envs, carry, log))
                     last_save = time.monotonic()
+            if stopping.asked and upd + 1 < run.num_updates:
+                raise stop.Stopped(upd + 1, run.num_updates)
     finally:  # also when stopped (Ctrl-C, an error): the rows and events logged so far reach the disk
+        stopping.close()
         envs.close()
         if log is not None:
             log.close()
@@ -440,7 +445,11 @@ def check_ranks_agree(policy: ActorCritic) -> None:
 
 
 def _train_job(cfg: TrainConfig) -> None:
-    print(f"wrote {train(cfg)}")
+    try:
+        print(f"wrote {train(cfg)}")
+    except stop.Stopped as stopped:  # (SIGUSR2: a job's time limit, rl.suite stopping its cells)
+        print(stopped, flush=True)
+        raise SystemExit(stop.STOPPED_EXIT) from None
 
 
 def _check_argv(argv: list[str]) -> list[str]:

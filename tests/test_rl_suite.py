@@ -13,7 +13,13 @@ from omegaconf import OmegaConf
 
 from cli import CONF_DIR, UsageError, compose
 from cli.platform_info import same_platform
-from rl.suite import check_joined, phase_name, plan, prepare, record_path, run_suite
+from rl.suite import as_suite_config, check_joined, phase_name, plan, prepare, run_suite
+from rl.suite import record_path as typed_record_path
+
+
+def record_path(cfg, method, seed):
+    return typed_record_path(as_suite_config(cfg), method, seed)
+
 
 RES = 40
 
