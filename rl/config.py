@@ -199,7 +199,9 @@ class LauncherConfig:
     partition: str | None = None  # slurm: the partition (null: the cluster's default)
     cpus_per_task: int = 2  # slurm: CPUs of each cell's job
     mem_gb: float = 16.0  # slurm: memory of each cell's job
-    sbatch: dict[str, str] = field(default_factory=dict)  # slurm: more sbatch options (account, qos, constraint)
+    # slurm: more sbatch options by their long names, e.g. {account: lab, qos: low, exclusive: true}
+    # (on the command line +launcher.sbatch.account=lab; a cluster's settings fit a conf/launcher/<name>.yaml)
+    sbatch: dict[str, Any] = field(default_factory=dict)
     setup: list[str] = field(default_factory=list)  # shell lines a job runs first (module load ..., source ...)
     python: str | None = None  # the interpreter jobs run (null: this one, as sys.executable names it)
     wait: bool = False  # slurm: wait for the array to end and report each cell (false: submit and return)
@@ -222,6 +224,8 @@ class LauncherConfig:
                 raise UsageError(f"launcher.{key}={value!r}; must be an integer >= {int(key == 'cpus_per_task')}")
         if not self.mem_gb > 0:
             raise UsageError(f"launcher.mem_gb={self.mem_gb!r}; must be > 0")
+        if bad := [o for o in self.sbatch if not re.fullmatch(r"[a-z][a-z0-9-]*", str(o))]:
+            raise UsageError(f"launcher.sbatch: {bad}; the options are sbatch's long names (account, qos, ...)")
 
 
 @dataclass

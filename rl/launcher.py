@@ -19,7 +19,8 @@ stopping: the controller runs in a session of its own, so Ctrl-C at the terminal
 ``rl.suite`` alone (which then stops each job in order, rather than every process at once); and
 ``SIGTERM`` to the controller is a stop: it passes ``SIGUSR2`` to the task (a checkpoint at the next
 safe point) and does not start it again. Its restarts are bounded by ``max_requeues``, not by
-submitit's 6.
+submitit's 6, and it starts the task with ``SIGUSR2`` held, so that a signal that comes while the
+task imports waits for the cell to take it rather than killing it.
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ from pathlib import Path
 
 import submitit
 from submitit.local import local as submitit_local
+
+from rl import stop
 
 LIVE_SLURM_STATES = ("PENDING", "RUNNING", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED", "CONFIGURING", "COMPLETING")
 LIVE_SLURM_STATES += ("RESIZING", "SUSPENDED", "STAGE_OUT", "SIGNALING", "PREEMPTED")
@@ -98,7 +101,8 @@ class Controller(submitit_local.Controller):
     def run(self, max_retry: int = 6) -> None:
         for _ in range(max_retry):
             try:
-                self.start_tasks()
+                with stop.blocked():  # the task holds SIGUSR2 until its cell takes it (rl.suite.CellJob)
+                    self.start_tasks()
                 codes = self.wait()
                 if self.stopping or not any(c == submitit_local.LOCAL_REQUEUE_RETURN_CODE for c in codes):
                     break
@@ -111,7 +115,7 @@ def slurm_executor(launcher, folder: Path, jobs: int, job_name: str) -> submitit
     executor = submitit.SlurmExecutor(folder, max_num_timeout=launcher.max_requeues, python=launcher.python)
     params = {
         "job_name": job_name,
-        "time": launcher.time_min,
+        "time": int(launcher.time_min),
         "cpus_per_task": launcher.cpus_per_task,
         "mem": f"{launcher.mem_gb:g}GB",
         "signal_delay_s": launcher.signal_delay_s,

@@ -138,9 +138,14 @@ def run_folder(cfg: SuiteConfig, method: str, seed: int) -> Path:
     return Path(cfg.runs) / cfg.suite.name / method / f"seed{seed}"
 
 
-def needed_inputs(suite: SuiteSpec, runs: list[tuple[str, int]]) -> list[str]:
+def needed_inputs(suite: SuiteSpec | dict, runs: list[tuple[str, int]]) -> list[str]:
     """The ``prepare:`` paths that the settings of these runs name (``episodes=``, ``nie.checkpoint=``,
-    the segmenter of a learned_seg method): ``only=rgbd`` builds no engine it does not use."""
+    the segmenter of a learned_seg method): ``only=rgbd`` builds no engine it does not use. ``suite``:
+    a SuiteSpec, or a dict of its train, eval, methods and prepare (learned_seg and segmenter optional)."""
+    if isinstance(suite, dict):
+        from types import SimpleNamespace
+
+        suite = SimpleNamespace(**({"learned_seg": [], "segmenter": None} | suite))
     values = {str(a).partition("=")[2] for a in [*suite.train, *suite.eval]}
     for method, _ in runs:
         values |= {str(a).partition("=")[2] for a in suite.methods.get(method, [])}
@@ -283,12 +288,19 @@ def cell_commands(cfg: SuiteConfig, method: str, seed: int) -> list[list[str]]:
 
 
 def run_one(
-    cfg: SuiteConfig | dict, method: str, seed: int, where: dict | None = None, own_session: bool = True
+    cfg: SuiteConfig | dict,
+    method: str,
+    seed: int,
+    where: dict | None = None,
+    own_session: bool = True,
+    phases: dict | None = None,
 ) -> tuple[str, Path, str]:
     """Train, evaluate and record one run (resuming a killed one), holding the cell's lock; returns
     (what happened: "recorded", "in use" or "would record", the record's path, a detail for the line
     that says so). ``where``: the record's launcher fields; ``own_session``: the commands run in a
-    session of their own (threads: Ctrl-C at the terminal reaches rl.suite alone, which stops them)."""
+    session of their own (threads: Ctrl-C at the terminal reaches rl.suite alone, which stops them);
+    ``phases``: {phase: seconds} of the commands an earlier start of this job finished (skipped now),
+    kept up to date (a requeued job's memory)."""
     cfg = as_suite_config(cfg)
     folder, record = run_folder(cfg, method, seed), record_path(cfg, method, seed)
     where = where or {"launcher": "threads", "job_id": None, "job_starts": None}
@@ -296,7 +308,7 @@ def run_one(
     if cfg.dry_run:
         _say("\n".join(f"python -m {' '.join(args)}" for args in commands))
         return "would record", record, ""
-    if _STOP.is_set():
+    if _stopping():
         raise SuiteStopped()
     with try_lock(folder / CELL_LOCK) as held:
         if not held:
@@ -305,12 +317,14 @@ def run_one(
         try:
             if record.exists() and record_fault(record) is None:  # done meanwhile (another job, a requeue)
                 return "recorded", record, "by an earlier job"
-            started, phases = time.time(), {}
+            started, phases = time.time(), {} if phases is None else phases
             for args in commands:
+                if phase_name(args) in phases:
+                    continue
                 began = time.perf_counter()
                 run_command(args, folder / "suite.log", own_session)
                 phases[phase_name(args)] = round(time.perf_counter() - began, 1)
-            made = make_record(cfg, method, seed, folder, time.time() - started) | {"phases_s": phases} | where
+            made = make_record(cfg, method, seed, folder, time.time() - started) | {"phases_s": dict(phases)} | where
             write_json_atomic(record, made)
         finally:
             (folder / CELL_HOLDER).unlink(missing_ok=True)
@@ -344,8 +358,27 @@ GUARD = (
     "os.execv(sys.argv[2], sys.argv[2:])\n"
 )
 _CHILDREN: dict[int, tuple[subprocess.Popen, str]] = {}  # pid -> (the running command, its module)
-_STOP = threading.Event()  # a stop was asked: no command starts, the running ones are told to stop
-_STOP_SIGNAL: list[int] = []  # the signal rl.suite was stopped by
+_STOP = threading.Event()  # a stop was asked: the running commands are told, no new one starts
+
+
+class _Stop:
+    """What the stop asked (module state, as the signal handlers that set it are).
+
+    ``requeue``: a job's checkpoint signal, where an evaluation goes on to its end (its safe point)
+    until ``deadline`` and the stop takes effect once the command under way when it came has ended
+    (each start of a job gets at least one command done); otherwise a stop of the suite, which
+    ends evaluations at once."""
+
+    signal: int | None = None
+    requeue = False
+    deadline: float | None = None  # time.monotonic() past which a command still running is killed
+    progress = False  # a command ended well in this process since the stop's state was reset
+    grace_s = 0.0  # a requeue's time for the command under way (a job's signal_delay_s, less a margin)
+
+    @classmethod
+    def reset(cls) -> None:
+        _STOP.clear()
+        cls.signal, cls.requeue, cls.deadline, cls.progress = None, False, None, False
 
 
 class SuiteStopped(Exception):
@@ -355,10 +388,15 @@ class SuiteStopped(Exception):
         super().__init__(STOPPED)
 
 
+def _stopping() -> bool:
+    """Whether a command about to start must not (a requeue lets the first of a start through)."""
+    return _STOP.is_set() and (not _Stop.requeue or _Stop.progress)
+
+
 def run_command(args: list[str], log: Path, own_session: bool = True) -> None:
     """``python -m <args>``, its output to ``log``; a failure raises with the log's last line. The child
     starts with the stop signal held (rl.stop): a stop asked while it imports is not lost."""
-    if _STOP.is_set():
+    if _stopping():
         raise SuiteStopped()
     command = [sys.executable, "-m", *map(str, args)]
     log.parent.mkdir(parents=True, exist_ok=True)
@@ -376,7 +414,7 @@ def run_command(args: list[str], log: Path, own_session: bool = True) -> None:
         try:
             if _STOP.is_set():  # asked while it started: it is told too
                 _tell_to_stop(child, args[0])
-            code = child.wait()
+            code = _wait(child)
         finally:
             _CHILDREN.pop(child.pid, None)
     if code == stop.STOPPED_EXIT or (code != 0 and _STOP.is_set()):
@@ -388,10 +426,31 @@ def run_command(args: list[str], log: Path, own_session: bool = True) -> None:
             tail = log.read_text().strip().splitlines()[-1:] if log.exists() else []
             why = f"exit {code}: {' '.join(tail)}"
         raise UsageError(f"`python -m {' '.join(map(str, args))}` failed (see {log}): {why}")
+    _Stop.progress = True
+
+
+def _wait(child: subprocess.Popen) -> int:
+    """The child's exit status; past a stop's deadline it is killed (with its process group)."""
+    while True:
+        try:
+            return child.wait(timeout=0.5)
+        except subprocess.TimeoutExpired:
+            if _Stop.deadline is not None and time.monotonic() > _Stop.deadline:
+                _kill(child.pid)
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.killpg(pid, signal.SIGKILL) if os.getpgid(pid) == pid else os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
 
 
 def _tell_to_stop(child: subprocess.Popen, module: str) -> None:
-    """rl.train: checkpoint at the next update and exit (rl.stop); anything else: SIGTERM."""
+    """rl.train: checkpoint at the next update and exit (rl.stop); an evaluation: SIGTERM, or, for a
+    requeue, nothing (it ends before the deadline, or is killed then)."""
+    if module != "rl.train" and _Stop.requeue:
+        return
     try:
         os.kill(child.pid, stop.STOP_SIGNAL if module == "rl.train" else signal.SIGTERM)
     except ProcessLookupError:
@@ -403,29 +462,8 @@ def stop_children(kill: bool = False) -> list[int]:
     its own); their pids. Safe in a signal handler: takes no lock, reaps nothing."""
     children = _CHILDREN.copy()
     for pid, (child, module) in children.items():
-        if not kill:
-            _tell_to_stop(child, module)
-            continue
-        try:
-            os.killpg(pid, signal.SIGKILL) if os.getpgid(pid) == pid else os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        _kill(pid) if kill else _tell_to_stop(child, module)
     return list(children)
-
-
-def wait_gone(pids: list[int]) -> None:
-    """Until each of ``pids`` has exited (a zombie counts as gone). Safe in a signal handler."""
-    for pid in pids:
-        while _alive(pid):
-            time.sleep(0.05)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")
 
 
 def _on_stop(signum, frame) -> None:
@@ -433,11 +471,22 @@ def _on_stop(signum, frame) -> None:
     if _STOP.is_set():
         stop_children(kill=True)
         return
-    _STOP_SIGNAL.append(signum)
+    _Stop.signal = signum
     _STOP.set()
     stop_children()
     # (not through _PRINT: the main thread, interrupted here, may hold it)
     sys.stderr.write(f"{signal.Signals(signum).name}: stopping the cells at their next checkpoint (again: kill them)\n")
+
+
+def _on_checkpoint_signal(signum, frame) -> None:
+    """A job's SIGUSR2 (its time limit is near, or a preemption): the training checkpoints at its next
+    update, an evaluation goes on to its end; the job is requeued at the next safe point (CellJob)."""
+    if _STOP.is_set():
+        return
+    _Stop.requeue = True
+    _Stop.deadline = time.monotonic() + max(1.0, _Stop.grace_s)
+    _STOP.set()
+    stop_children()
 
 
 class _StopsHandled:
@@ -447,8 +496,7 @@ class _StopsHandled:
         self.handler, self.before = handler, {}
 
     def __enter__(self):
-        _STOP.clear()
-        _STOP_SIGNAL.clear()
+        _Stop.reset()
         if threading.current_thread() is threading.main_thread():
             self.before = {s: signal.signal(s, self.handler) for s in (signal.SIGINT, signal.SIGTERM)}
         return self
@@ -573,25 +621,40 @@ def read_curve(path: Path) -> list[dict]:
 class CellJob(submitit.helpers.Checkpointable):
     """One cell as a submitit job (launcher=local or slurm): :func:`run_one` where it runs.
 
-    submitit's checkpoint hook (SIGUSR2, before a time limit or at a preemption) calls
-    :meth:`checkpoint`: the training checkpoints at its next update and exits, and the job is
-    requeued with this object, which runs the cell again: rl.train resumes where it stopped."""
+    The job's checkpoint signal (SIGUSR2, ``signal_delay_s`` before its time limit, or at a
+    preemption where the cluster sends it) is taken here: the training checkpoints at its next
+    update and exits, an evaluation goes on to its end (killed if it would outlast the time left),
+    and at that safe point submitit's checkpoint hook requeues the job with this object, which
+    runs the cell again: the commands it finished are skipped, rl.train resumes where it stopped.
+    Each start gets at least the command it began done, so a job requeued again and again goes on."""
+
+    MARGIN_S = 10.0  # of the signal_delay_s left: for the checkpoint's write and the requeue itself
 
     def __init__(self, cfg: SuiteConfig, method: str, seed: int, launcher: str):
         self.cfg, self.method, self.seed, self.launcher = cfg, method, seed, launcher
         self.cwd = os.getcwd()  # the suite's paths are relative to where rl.suite ran
         self.starts = 0  # of this job: 1 + its requeues
+        self.phases: dict[str, float] = {}  # the commands its earlier starts finished, and their seconds
 
     def __call__(self) -> dict:
         self.starts += 1
         os.chdir(self.cwd)
         env = submitit.JobEnvironment()
         where = {"launcher": self.launcher, "job_id": env.job_id, "job_starts": self.starts}
-        status, record, detail = run_one(self.cfg, self.method, self.seed, where, own_session=False)
+        _Stop.reset()
+        _Stop.grace_s = self.cfg.launcher.signal_delay_s - min(self.MARGIN_S, self.cfg.launcher.signal_delay_s / 4)
+        requeue = signal.signal(stop.STOP_SIGNAL, _on_checkpoint_signal)  # submitit's hook, called below
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {stop.STOP_SIGNAL})  # one held since the start comes now
+        try:
+            status, record, detail = run_one(self.cfg, self.method, self.seed, where, False, self.phases)
+        except SuiteStopped:
+            if _Stop.requeue and callable(requeue):
+                requeue(stop.STOP_SIGNAL, None)  # checkpoints this object (phases and all), requeues, exits
+            raise
         return {"cell": f"{self.method}/{self.seed}", "status": status, "record": str(record), "detail": detail}
 
     def checkpoint(self, *args, **kwargs) -> submitit.helpers.DelayedSubmission:
-        wait_gone(stop_children())  # in the signal handler: the training saves, then the job requeues
+        """submitit's hook: this job, as it stands, to be run again (its commands are stopped by now)."""
         return super().checkpoint(*args, **kwargs)
 
     def commands(self) -> list[list[str]]:
@@ -758,7 +821,7 @@ def _suite_job(cfg: SuiteConfig) -> None:
         records = run_suite(cfg)
     except SuiteStopped:
         print(STOPPED, file=sys.stderr, flush=True)
-        sys.exit(128 + (_STOP_SIGNAL[0] if _STOP_SIGNAL else signal.SIGTERM))
+        sys.exit(128 + (_Stop.signal or signal.SIGTERM))
     if not cfg.dry_run:
         print(f"tables: python -m report dir={results_folder(cfg)} ({len(records)} records of this suite there)")
 
