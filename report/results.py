@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from data.atomic import write_json_atomic
+from report import power
 from rl.config import RANDOM
 from rl.metrics import EFFORT_METRICS
 
@@ -192,6 +193,7 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         steps = float(np.mean([e.get("steps", np.nan) for e in episodes]))  # an early-End policy shows here
         out[m]["steps_mean"] = None if np.isnan(steps) else steps
         out[m]["per_run_success"] = [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs]
+        out[m] |= power.per_run(rs) | {"collapse": power.collapse_rate(out[m]["per_run_success"])}
         out[m]["code_versions"] = sorted({r["code_version"] for r in rs})
         for key in EFFORT_METRICS:  # None where some records predate the term
             value = float(np.mean([e.get(key, np.nan) for e in episodes]))
@@ -235,6 +237,10 @@ def summarise_comparisons(
                 row[f"{metric}_verdict"] = f"too few runs ({runs[0]} vs {runs[1]})"
             else:
                 row[f"{metric}_verdict"] = "better" if low > 0.5 else "worse" if high < 0.5 else "not resolved"
+    # how much evidence each verdict holds and would need (report.power)
+    per_run = {m: [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs] for m, rs in records.items()}
+    for row in out:
+        row |= power.comparison_power(row, per_run, (len(records[row["method"]]), len(records[row["versus"]])))
     return out
 
 
@@ -245,16 +251,23 @@ def markdown_comparisons(comparisons: list[dict], labels: dict[str, str]) -> str
         "where it has one, every method against the random policy: the probability that a run of the method",
         "beats a run of the other (0.5: no difference), with its 95 % interval, and what that interval supports",
         f"(none where a side has fewer than {MIN_RUNS_FOR_VERDICT} runs: the interval then lacks seed-to-seed spread).",
+        "Seeds: the runs a side at which the observed P and its spread would give a 95 % verdict with 80 % power",
+        "(report.power; for SR also the classic figure for the difference in mean SR, which a collapsed run",
+        f"inflates). Evidence: exploratory below {power.CONFIRMATORY_RUNS} runs a side, confirmatory from there.",
         "",
-        "| method | versus | P(SR better) | SR: 95 % supports | P(SPL better) | SPL: 95 % supports |",
-        "|---|---|---|---|---|---|",
+        "| method | versus | P(SR better) | SR: 95 % supports | SR: seeds a side (P; mean) "
+        "| P(SPL better) | SPL: 95 % supports | SPL: seeds a side | evidence |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in comparisons:
         sr, spl = c["success_p_improvement"], c["spl_p_improvement"]
+        needed = (power.seeds_text(c.get(f"success_seeds_needed{k}")) for k in ("", "_mean"))
+        seeds = "; ".join(needed)
         lines.append(
             f"| {labels.get(c['method'], c['method'])} | {labels.get(c['versus'], c['versus'])} "
-            f"| {sr[0]:.2f} [{sr[1]:.2f}, {sr[2]:.2f}] | {c['success_verdict']} "
-            f"| {spl[0]:.2f} [{spl[1]:.2f}, {spl[2]:.2f}] | {c['spl_verdict']} |"
+            f"| {sr[0]:.2f} [{sr[1]:.2f}, {sr[2]:.2f}] | {c['success_verdict']} | {seeds} "
+            f"| {spl[0]:.2f} [{spl[1]:.2f}, {spl[2]:.2f}] | {c['spl_verdict']} "
+            f"| {power.seeds_text(c.get('spl_seeds_needed'))} | {c.get('evidence', '–')} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -333,10 +346,11 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         "iGibson's effort efficiency and Interactive Navigation Score (INS) where the records have them (rl.metrics).",
         "Masks at test time: the simulator's (ground truth) for every method here; RGB-D-S, RGB-D-K and the",
         "NIEs use them (PPO sees none); a table of learned masks follows where a suite has one.",
+        "Collapsed: the runs below half the method's median SR, and their rate with its exact 95 % interval.",
         "",
-        "| method | runs × episodes | SR mean | SR IQM | SPL mean | FDT m | P(SR > baseline) | SR of each run "
-        "| steps | pushes | disturbed | displacement m | effort eff. | INS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| method | runs × episodes | SR mean | SR IQM | collapsed | SPL mean | FDT m | P(SR > baseline) "
+        "| SR of each run | steps | pushes | disturbed | displacement m | effort eff. | INS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in rows:
         s = summary[m]
@@ -344,7 +358,8 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         each = " / ".join(f"{100 * v:.0f}" for v in s["per_run_success"])
         lines.append(
             f"| {labels.get(m, m)} | {s['runs']} × {s['episodes'] // max(s['runs'], 1)} | {_pct(s['success_mean'])} "
-            f"| {_pct(s['success_iqm'])} | {_pct(s['spl_mean'])} | {s['fdt_mean']:.3f} | {p} | {each} "
+            f"| {_pct(s['success_iqm'])} | {power.collapse_text(s.get('collapse'))} | {_pct(s['spl_mean'])} "
+            f"| {s['fdt_mean']:.3f} | {p} | {each} "
             f"| {_num(s.get('steps_mean'), 1)} | {_num(s['pushes'], 1)} | {_num(s['objects_disturbed'], 2)} "
             f"| {_num(s['displacement_m'], 2)} "
             f"| {_num(s['effort_efficiency'], 2)} | {_num(s['ins'], 2)} |"

@@ -146,10 +146,12 @@ def suite_summary(folder: Path) -> dict:
 
 def suite_text(suite: str, summary: dict) -> str:
     """The text of a suite's README.md (and of its part of the project README), from its summary alone."""
+    from report.power import markdown_runs
     from report.results import markdown, markdown_comparisons, markdown_learned_masks
 
     labels = {m: method_label(m) for m in method_order(summary["methods"])}
     text = markdown(summary["methods"], suite, labels)
+    text += "\n" + markdown_runs(summary["methods"], labels)
     if summary.get("comparisons"):
         text += "\n" + markdown_comparisons(summary["comparisons"], labels)
     if summary["learned_masks"]:

@@ -236,15 +236,19 @@ class SuiteConfig:
     # cells (method, seed) run at a time: threads or local jobs on this machine (each run with its own
     # torch_threads), or the Slurm array's parallelism (--array=...%jobs)
     jobs: int = 1
-    only: str | None = None  # "method" or "method/seed": one part of the grid
+    only: Any = None  # a part of the grid: "method" or "method/seed", or a list of them ([rgbd,nie-pretrained/3])
     runs: str = "runs/suites"  # run folders (checkpoints, logs): git-ignored
     results: str = "results"  # one small committed record per finished run: results/<suite>/<method>/seed<k>.json
     dry_run: bool = False  # print what would run, run nothing
+    prepare_only: bool = False  # make the inputs the runs need (prepare:), then stop (on a node, before launcher=slurm)
     launcher: LauncherConfig = field(default_factory=LauncherConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
             raise UsageError(f"jobs={self.jobs!r}; must be an integer >= 1")
+        parts = self.only if isinstance(self.only, list) else [self.only]
+        if self.only is not None and (not parts or not all(isinstance(p, str | int) for p in parts)):
+            raise UsageError(f"only={self.only!r}; a method, method/seed, or a list of them")
 
 
 _store = ConfigStore.instance()

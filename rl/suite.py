@@ -81,7 +81,7 @@ def _say(line: str) -> None:
         print(line, flush=True)
 
 
-def plan(suite: SuiteSpec | dict, only: str | None) -> list[tuple[str, int]]:
+def plan(suite: SuiteSpec | dict, only: str | list | None) -> list[tuple[str, int]]:
     """(method, seed) of every run of the suite, or of the part ``only`` names."""
     suite = as_suite(suite)
     seeds = {m: suite.method_seeds.get(m, suite.seeds) for m in suite.methods}
@@ -89,12 +89,15 @@ def plan(suite: SuiteSpec | dict, only: str | None) -> list[tuple[str, int]]:
     runs += [(RANDOM, int(s)) for s in suite.seeds] if suite.random_baseline else []
     if only is None:
         return runs
-    method, _, seed = str(only).partition("/")
-    picked = [(m, s) for m, s in runs if m == method and (not seed or str(s) == seed)]
-    if not picked:
-        valid = ", ".join(f"{m}/{s}" for m, s in runs)
-        raise UsageError(f"only={only!r} is no run of suite {suite.name}; valid: a method or one of {valid}")
-    return picked
+    picked = []
+    for part in only if isinstance(only, list | tuple) else [only]:
+        method, _, seed = str(part).strip().partition("/")
+        these = [(m, s) for m, s in runs if m == method and (not seed or str(s) == seed)]
+        if not these:
+            valid = ", ".join(f"{m}/{s}" for m, s in runs)
+            raise UsageError(f"only={part!r} is no run of suite {suite.name}; valid: a method or one of {valid}")
+        picked += [run for run in these if run not in picked]
+    return [run for run in runs if run in picked]  # in the grid's order
 
 
 def results_folder(cfg: SuiteConfig) -> Path:
@@ -789,6 +792,9 @@ def run_suite(cfg: SuiteConfig | dict) -> list[Path]:
     todo = [(m, s) for m, s in runs if not record_path(cfg, m, s).exists() or (m, s) in torn]
     _say(f"suite {suite.name}: {len(runs)} runs, {len(runs) - len(todo)} recorded, {len(todo)} to run")
     prepare(suite, cfg.dry_run, todo)
+    if cfg.prepare_only:
+        _say(f"suite {suite.name}: its runs' inputs are made; run it without prepare_only to train them")
+        return [record_path(cfg, m, s) for m, s in runs]
     done = [record_path(cfg, m, s) for m, s in runs if (m, s) not in todo]
     if not cfg.dry_run and (stale := stale_records(suite, done)):
         raise UsageError(
