@@ -186,7 +186,11 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         if baseline in scores and metric == "success":  # the table's column; SPL's is in the comparisons
             for m in scores:
                 if m != baseline:
-                    out[m][f"{metric}_p_improvement"] = p_improvement(scores[m], scores[baseline], seed)
+                    p = out[m][f"{metric}_p_improvement"] = p_improvement(scores[m], scores[baseline], seed)
+                    runs = len(records[m]), len(records[baseline])  # how much that verdict holds (report.power)
+                    enough = min(runs) >= MIN_RUNS_FOR_VERDICT
+                    out[m][f"{metric}_p_seeds_needed"] = power.seeds_needed(*p, *runs) if enough else None
+                    out[m]["evidence"] = power.evidence(*runs)
     for m, rs in records.items():
         episodes = [e for r in rs for e in r["episodes"]]
         out[m]["fdt_mean"] = float(np.mean([e["fdt"] for e in episodes]))

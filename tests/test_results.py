@@ -86,3 +86,66 @@ def test_the_readmes_ladder_figures_are_the_summaries():
     assert f"{mean} % [{low}, {high}] test SR at 300k against PPO's {pct(ppo['success_mean'][0])} %" in readme
     p, low, high = cost["success_p_improvement"]
     assert f"run) {p:.2f} [{low:.2f}, {high:.2f}] at 300k" in readme
+
+
+def test_the_readmes_obsnav_verdicts_carry_their_label_and_seeds_needed():
+    """Each ObsNav verdict the README quotes says exploratory or confirmatory and the seeds a side a
+    95 % verdict would take at 80 % power, as the summaries (report.power) give them."""
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    summary, _ = ladder("obsnav_ladder")
+
+    def versus_ppo(rung: str, method: str) -> dict:
+        [row] = [c for c in summary["rungs"][rung]["comparisons"] if c["method"] == method and c["versus"] == "rgbd"]
+        return row
+
+    def interval(values) -> str:
+        p, low, high = values
+        return f"{p:.2f} [{low:.2f}, {high:.2f}]"
+
+    floor = [
+        c["success_seeds_needed"]
+        for r in summary["rungs"].values()
+        for c in r["comparisons"]
+        if c["versus"] == "random" and c["method"] in ("rgbd", "nie-scratch", "nie-pretrained")
+    ]
+    assert set(floor) == {3} and "at every rung (exploratory; 3 seeds a side suffice at that gap)" in readme
+    joint, frozen = versus_ppo("300000", "nie-scratch"), versus_ppo("300000", "nie-pretrained")
+    for row in (joint, frozen):
+        assert row["evidence"] == "exploratory"
+    assert (
+        f"is {interval(joint['success_p_improvement'])} on SR and {interval(joint['spl_p_improvement'])} on SPL "
+        f"({joint['evidence']}; {joint['success_seeds_needed']} and {joint['spl_seeds_needed']} seeds a side)"
+    ) in readme
+    assert (
+        f"P {interval(frozen['success_p_improvement'])} and {interval(frozen['spl_p_improvement'])} "
+        f"({frozen['evidence']}; {frozen['success_seeds_needed']} and {frozen['spl_seeds_needed']} seeds a side)"
+    ) in readme
+    means = f"{joint['success_seeds_needed_mean']} and {frozen['success_seeds_needed_mean']} seeds a side."
+    assert f"the joint and the frozen NIE would take {means}" in readme
+    late = versus_ppo("150000", "nie-scratch")
+    assert (
+        f"({interval(late['success_p_improvement'])} on SR, {interval(late['spl_p_improvement'])} on SPL; "
+        f"exploratory, {late['success_seeds_needed']} and {late['spl_seeds_needed']} seeds a side)"
+    ) in readme
+    best = versus_ppo("150000", "nie-pretrained")
+    assert f"({interval(best['success_p_improvement'])}; exploratory, {best['success_seeds_needed']} seeds a side)" in (
+        readme
+    )
+    cost = summary["rungs"]["300000"]["methods"]["rgbd-failed-end"]
+    assert (
+        f"{interval(cost['success_p_improvement'])} at 300k ({cost['evidence']}, 3 vs 5 runs; "
+        f"{cost['success_p_seeds_needed']} seeds a side)"
+    ) in readme
+    ppo = summary["rungs"]["300000"]["methods"]["rgbd"]["collapse"]
+    rate, low, high = ppo["rate"]
+    assert f"is {ppo['collapsed']} of {ppo['runs']}: {100 * rate:.0f} % [{100 * low:.1f}, {100 * high:.1f}]" in readme
+    diagnosis = json.loads((ROOT / "results" / "obsnav_diagnosis" / "summary.json").read_text())
+    needed = sorted(c["success_seeds_needed"] for c in diagnosis["comparisons"] if c["versus"] == "rgbd")
+    assert {c["evidence"] for c in diagnosis["comparisons"]} == {"exploratory"}
+    assert f"exploratory, 3 runs a side; at the observed P and spread, {needed[0]} to {needed[-1]} seeds" in readme
+    small = json.loads((ROOT / "results" / "obsnav_small" / "summary.json").read_text())
+    rows = {c["method"]: c for c in small["comparisons"] if c["versus"] == "rgbd"}
+    worse, tied = rows["nie-scratch"], rows["nie-pretrained"]
+    assert f"(P {interval(worse['success_p_improvement'])}; exploratory, 5 runs a side; 3 would do" in readme
+    assert worse["success_seeds_needed"] == 3
+    assert f"(P {interval(tied['success_p_improvement'])}; exploratory; {tied['success_seeds_needed']} seeds" in readme
