@@ -382,3 +382,24 @@ def test_an_array_task_run_as_slurm_starts_it_trains_and_records_its_job_id(
     assert record["launcher"] == "slurm" and record["job_id"] == "4242" and record["job_starts"] == 1
     assert_same_policy(cfg, uninterrupted)
     assert comparable(record) == comparable(the_record(uninterrupted))
+
+
+def test_only_takes_a_list_and_prepare_only_makes_the_inputs_and_stops(tmp_path, episodes_file, capsys):
+    from rl.suite import plan
+
+    cfg = suite_cfg(tmp_path, episodes_file, "only=[rgbd/2,random]", seeds=(0, 1, 2))
+    cfg["suite"]["random_baseline"] = True
+    typed = as_suite_config(cfg)
+    assert plan(typed.suite, typed.only) == [("rgbd", 2), ("random", 0), ("random", 1), ("random", 2)]
+    with pytest.raises(UsageError, match="only='nie' is no run of suite tiny"):
+        plan(typed.suite, ["rgbd", "nie"])
+    made = tmp_path / "made.txt"
+    cfg["prepare_only"] = True
+    cfg["suite"]["prepare"] = {str(made): [["json.tool", "--help"]]}  # a command that makes nothing
+    cfg["suite"]["train"] = [*cfg["suite"]["train"], f"init_from={made}"]  # so that the runs need it
+    with pytest.raises(UsageError, match="did not make it"):
+        run_suite(cfg)
+    made.write_text("")
+    run_suite(cfg)
+    assert "its runs' inputs are made; run it without prepare_only" in capsys.readouterr().out
+    assert not (tmp_path / "runs").exists()  # nothing trained
