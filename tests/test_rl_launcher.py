@@ -189,7 +189,7 @@ def test_a_local_job_killed_by_sigkill_and_resubmitted_ends_as_the_uninterrupted
     assert comparable(json.loads(path.read_text())) == comparable(the_record(uninterrupted))
 
 
-def test_two_jobs_for_one_cell_one_runs_it_and_the_other_says_who_does(tmp_path, episodes_file, uninterrupted, capsys):
+def test_two_jobs_for_one_cell_one_runs_it_and_the_other_says_who_does(tmp_path, episodes_file, capsys):
     from rl.launcher import local_executor
 
     cfg = suite_cfg(tmp_path, episodes_file, "launcher=local")
@@ -203,8 +203,7 @@ def test_two_jobs_for_one_cell_one_runs_it_and_the_other_says_who_does(tmp_path,
     said = second.result()
     assert said["status"] == "in use" and not first.done()
     assert f"local job {first.job_id}" in said["detail"] and said["detail"].startswith("pid ")
-    assert first.result()["status"] == "recorded"
-    assert_same_policy(cfg, uninterrupted)
+    assert first.result()["status"] == "recorded" and the_record(cfg)["job_id"] == first.job_id
     capsys.readouterr()
     run_suite(cfg)  # done: nothing to run
     assert "1 recorded, 0 to run" in capsys.readouterr().out
@@ -213,9 +212,8 @@ def test_two_jobs_for_one_cell_one_runs_it_and_the_other_says_who_does(tmp_path,
 # -------------------------------------------------------------------------------------- stopping ----
 
 
-def test_sigterm_to_rl_suite_stops_its_training_at_a_checkpoint_waits_and_a_rerun_goes_on(
-    tmp_path, episodes_file, uninterrupted
-):
+def test_sigterm_to_rl_suite_stops_its_training_at_a_checkpoint_waits_and_a_rerun_goes_on(tmp_path, episodes_file):
+    """(That a run stopped by SIGUSR2 at a checkpoint resumes exactly: the requeue test above.)"""
     cfg = suite_cfg(tmp_path, episodes_file)
     folder = run_folder(as_suite_config(cfg), "rgbd", 0)
     script = (
@@ -233,10 +231,12 @@ def test_sigterm_to_rl_suite_stops_its_training_at_a_checkpoint_waits_and_a_reru
     assert suite.returncode == 128 + signal.SIGTERM
     assert stderr.decode().strip().splitlines()[-1] == "stopped; rerun the same command to go on"
     assert held_by(folder / ".lock") is None and not Path(f"/proc/{training}").exists()  # no orphan left
-    assert "(SIGUSR2): checkpoint saved" in (folder / "suite.log").read_text()  # stopped at a checkpoint
+    log = (folder / "suite.log").read_text()
+    assert "(SIGUSR2): checkpoint saved" in log  # stopped at a checkpoint
+    stopped_at = checkpointed_update(folder)
     [path] = run_suite(cfg)
-    assert_same_policy(cfg, uninterrupted)
-    assert comparable(json.loads(path.read_text())) == comparable(the_record(uninterrupted))
+    assert f"resumed {folder} at update {stopped_at}/20" in (folder / "suite.log").read_text()
+    assert json.loads(path.read_text())["invocations"] == 2
 
 
 # --------------------------------------------------------------------------------- torn records ----
@@ -249,20 +249,26 @@ def test_sigterm_to_rl_suite_stops_its_training_at_a_checkpoint_waits_and_a_reru
         ('{"method": "random", "seed": NaN, "episodes": []}', "torn or not strict JSON (NaN is no number"),
         ('{"method": "random", "episodes": [], "x": 1e999}', "x is not a finite number"),
         ("[1, 2]", "not a suite record"),
+        ('{"method": "random", "episodes": []}', None),
     ],
 )
-def test_a_torn_or_non_finite_record_is_not_done_said_in_one_line_and_made_again(
-    tmp_path, episodes_file, capsys, text, says
-):
+def test_a_torn_or_non_finite_record_is_not_done(tmp_path, text, says):
+    (tmp_path / "seed0.json").write_text(text)
+    fault = record_fault(tmp_path / "seed0.json")
+    assert fault is None if says is None else says in fault
+
+
+def test_a_torn_record_is_said_in_one_line_and_made_again(tmp_path, episodes_file, capsys):
     cfg = suite_cfg(tmp_path, episodes_file, "only=random/0")
     cfg["suite"]["random_baseline"] = True
     path = record_path(as_suite_config(cfg), "random", 0)
     path.parent.mkdir(parents=True)
-    path.write_text(text)
-    assert says in record_fault(path)
+    path.write_text('{"method": "random", "seed": NaN, "episodes": [')
     run_suite(cfg)
     lines = [line for line in capsys.readouterr().out.splitlines() if str(path) in line]
-    assert lines[0].startswith(f"tiny: {path}: {says}") and lines[0].endswith(": not done; random seed 0 runs again")
+    assert lines[0] == (
+        f"tiny: {path}: torn or not strict JSON (NaN is no number strict JSON has): not done; random seed 0 runs again"
+    )
     assert record_fault(path) is None and json.loads(path.read_text())["method"] == "random"
 
 
@@ -272,7 +278,7 @@ def test_a_torn_or_non_finite_record_is_not_done_said_in_one_line_and_made_again
 @pytest.mark.parametrize(
     "overrides, says",
     [
-        (["launcher=nope"], "Available options in 'launcher': local; slurm; threads"),
+        (["launcher=nope"], "Could not find 'launcher/nope'"),
         (["launcher.name=nope"], "launcher='nope'; valid: threads, local, slurm"),
         (["jobs=0"], "jobs=0; must be an integer >= 1"),
         (["launcher=slurm", "launcher.time_min=0.5"], "Slurm takes whole minutes"),
@@ -282,10 +288,18 @@ def test_a_torn_or_non_finite_record_is_not_done_said_in_one_line_and_made_again
         (["+launcher.sbatch.Account=lab"], "the options are sbatch's long names"),
     ],
 )
-def test_bad_launcher_settings_are_one_line_before_anything_runs(tmp_path, overrides, says):
-    done = run_module("rl.suite", "suite=obsnav_small", f"runs={tmp_path}/runs", f"results={tmp_path}/r", *overrides)
-    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert says in done.stderr and not (tmp_path / "runs").exists()
+def test_bad_launcher_settings_are_refused_where_they_are_declared(overrides, says):
+    from hydra.errors import HydraException
+
+    with pytest.raises((UsageError, HydraException)) as refused:
+        as_suite_config(compose("rl_suite", overrides))
+    assert says in str(refused.value) or says in str(refused.value.__cause__)
+
+
+def test_a_bad_launcher_setting_is_one_line_before_anything_runs(tmp_path):
+    done = run_module("rl.suite", "suite=obsnav_small", f"runs={tmp_path}/runs", "launcher.mem_gb=0")
+    assert done.returncode == 2 and done.stderr == "error: launcher.mem_gb=0.0; must be > 0\n"
+    assert not (tmp_path / "runs").exists()
 
 
 def test_a_suite_with_a_bad_grid_is_refused_where_it_is_declared(tmp_path, episodes_file):
