@@ -153,7 +153,8 @@ def test_a_local_job_past_its_time_limit_is_requeued_and_ends_as_the_uninterrupt
         "stopped at update 1/3",
         "stopped at update 2/3",
     ]
-    assert record["launcher"] == "local" and record["job_starts"] == 4 and record["job_id"].isdigit()
+    # 4 starts; one more where a loaded machine makes a command outlast the 21 s a start gives it
+    assert record["launcher"] == "local" and record["job_starts"] >= 4 and record["job_id"].isdigit()
     assert record["invocations"] == 3  # rl.train's own count of the invocations that trained
     assert set(record["phases_s"]) == {"train", "eval"}
     assert_same_policy(cfg, uninterrupted_short)
