@@ -117,7 +117,7 @@ def episodes_file(tmp_path_factory):
     """Two ObjPlace episodes of kitchen_03 at 40 px, as an episodes file (a train and a test split)."""
     from rl.episode_file import write
 
-    eps = make_episodes("objplace", "kitchen_03", 2000, 2)
+    eps = make_episodes("objplace", "kitchen_03", 2000, 4)[:2]  # (seed 2001 gives none)
     folder = tmp_path_factory.mktemp("eps")
     write(folder, "test", eps, {})
     return write(folder, "train", eps, {})
