@@ -2,7 +2,7 @@
 
     python bench/long_run.py results/obsnav_ladder/rgbd/seed4.json [--run runs/suites/obsnav_ladder/rgbd/seed4]
 
-The figure of issue 22 is one 300k-step PPO run with its evaluations on the 250
+The figure this measures is one 300k-step PPO run with its evaluations on the 250
 test episodes, alone on this machine. Run it as a suite run, so that it is also
 a ladder record (nothing else may run beside it, which this script cannot check):
 

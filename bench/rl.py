@@ -17,14 +17,15 @@ Measures, on the same ObsNav episodes and env settings:
   (a NatureCNN per image, LSTM 512; depth given as uint8 so it too gets a CNN).
 - the learner alone: one PPO update (3 epochs over a 30-step rollout of
   ``--envs`` envs) in float32 and under ``amp=bf16`` autocast, for rgbd and
-  the joint NIE, and whether this CPU has bfloat16 instructions. The rollout
+  the joint NIE, and whether this CPU has bfloat16 instructions (without them both amp=bf16 legs are
+  skipped, and the bench says why: rl.train refuses amp=bf16 where autocast would be emulated). The rollout
   is random but shaped like a real one: episodes start one step in ten and a
   frame sees few objects (what the GRU and the NIE's costs depend on).
 - CPU seconds per env step of each (all processes), and from them the most
   that overlapping the envs' stepping with the learner (double-buffered
   sampling) could give here: every core busy all the time, cores / CPU per step;
 - with ``--envs 4,8,16``: env-only and our PPO again at each further count.
-Targets (issue 22): ours >= 0.65 x env-only (NIE 0.55x, joint NIE 0.45x); ours >= 2 x sb3-contrib.
+Targets (the throughput this bench was written to reach): ours >= 0.65 x env-only (NIE 0.55x, joint NIE 0.45x); ours >= 2 x sb3-contrib.
 
 The split shows where a training step's time goes: waiting on the envs
 (stepping in their processes) or in the learner (forward passes, update);
@@ -52,6 +53,7 @@ import torch  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from cli import compose  # noqa: E402
+from cli.platform_info import native_bf16  # noqa: E402
 from nie_models import zoo  # noqa: E402
 from nie_models.keypoints import NUM_KEYPOINTS  # noqa: E402
 from rl.env import InteractiveNavEnv  # noqa: E402
@@ -121,6 +123,13 @@ def bf16_instructions() -> str:
     return ", ".join(found) if found else "none (bf16 is emulated: expect it slower)"
 
 
+def bf16_skip_reason() -> str | None:
+    """Why the amp=bf16 legs cannot run here (rl.train refuses amp=bf16 without the instructions), or None."""
+    if native_bf16():
+        return None
+    return "this CPU has no bfloat16 instructions (avx512_bf16, amx_bf16): rl.train refuses amp=bf16 here"
+
+
 def learner_ms(model: str, n: int, amp: str, repeats: int = 3) -> float:
     """Milliseconds per PPO update (the paper's 3 epochs, 2 minibatches) on a random 30-step rollout."""
     policy, roll, ppo = learner_inputs(model, n, PPOConfig())
@@ -161,8 +170,13 @@ def learner_inputs(model: str, n: int, ppo: PPOConfig) -> tuple:
 def learner_report(n: int) -> None:
     print(f"learner only: one PPO update, {n} envs x 30 steps at {RES} px, torch threads {torch.get_num_threads()}")
     print(f"CPU bfloat16 instructions: {bf16_instructions()}")
+    skip = bf16_skip_reason()
     for model in ("rgbd", "nie"):
-        fp32, bf16 = learner_ms(model, n, "none"), learner_ms(model, n, "bf16")
+        fp32 = learner_ms(model, n, "none")
+        if skip:
+            print(f"  {model:5s} float32 {fp32:7.1f} ms   amp=bf16 skipped: {skip}")
+            continue
+        bf16 = learner_ms(model, n, "bf16")
         print(f"  {model:5s} float32 {fp32:7.1f} ms   amp=bf16 {bf16:7.1f} ms   ({fp32 / bf16:.2f} x)")
 
 
@@ -238,8 +252,10 @@ def main() -> None:
             "ours PPO (rgbd)": ([], "ppo"),
             "ours NIE (+nie=pretrained)": (["+nie=pretrained", f"nie.checkpoint={tmp / 'nie.pt'}"], "nie"),
             "ours NIE joint (+nie=scratch)": (["+nie=scratch"], "joint"),
-            "ours PPO (rgbd), amp=bf16": (["amp=bf16"], "ppo-bf16"),
         }
+        skip = bf16_skip_reason()
+        if skip is None:
+            runs["ours PPO (rgbd), amp=bf16"] = (["amp=bf16"], "ppo-bf16")
         ours = {
             name: ours_rate(overrides, tmp / "episodes" / "train.jsonl", tmp / sub, n, args.steps)
             for name, (overrides, sub) in runs.items()
@@ -267,6 +283,8 @@ def main() -> None:
         share = reset_ms / (reset_ms + length * step_ms)
         print(f"resets' share of env time at {length:2d}-step episodes: {100 * share:4.1f} %")
     print(f"sb3-contrib RecurrentPPO           {sb3:7.1f} steps/s")
+    if skip:
+        print(f"ours PPO (rgbd), amp=bf16          skipped: {skip}")
     for name, (rate, env_s, learner_s, _) in ours.items():
         print(
             f"{name:34s} {rate:7.1f} steps/s  {rate / env:.2f} x env-only  {rate / sb3:.2f} x sb3  "

@@ -3,8 +3,8 @@ that computes the weight gradients in one matrix product each.
 
 ``torch.nn.GRU`` on CPU differentiates step by step: its backward adds a (3H x H)
 gradient of ``weight_hh`` once per time step, and a third or more of a PPO
-update went there (issue 11's profile: 432 small matrix products and 1,428
-additions per update). Here the backward runs the recurrence for the gradient of the hidden
+update went there (a profile of one update: 432 small matrix products and 1,428
+additions). Here the backward runs the recurrence for the gradient of the hidden
 state only, keeps every step's gate gradients, and then forms the gradients of
 ``weight_ih``, ``weight_hh``, both biases and the input each in one product
 over all T x B rows.

@@ -1,4 +1,4 @@
-# The ObjPlace ladder (issue 23, item 6): objplace_small's setting at the ObsNav ladder's budget and
+# The ObjPlace ladder: objplace_small's setting at the ObsNav ladder's budget and
 # recipe. The object starts within 1 m of the agent, which faces it; its target is where one push from
 # the start leaves it (0.3-1.0 m away); 3 distractors, none in the way; 100 steps an episode (see
 # objplace_small.yaml). 2,000 train episodes of the 20 train bedrooms, objplace_small's 250 test

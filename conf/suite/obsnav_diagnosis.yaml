@@ -1,4 +1,4 @@
-# Why the joint NIE trails PPO (issue 23, item 5): the ladder's recipe (obsnav_ladder: 2,000 train
+# Why the joint NIE trails PPO at 30k: the ladder's recipe (obsnav_ladder: 2,000 train
 # episodes, ppo=paper, 8 envs) at 30k env steps, 3 seeds each. With the recipe's fixed lr horizon a
 # 30k run is the first 30k of a ladder run, so PPO and the joint NIE here equal the ladder's 30k rung.
 # Every run logs its gradient diagnostics at each update (diagnostics_every=1).

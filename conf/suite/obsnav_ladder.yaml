@@ -1,4 +1,4 @@
-# The budget ladder (issue 23): ObsNav in bedrooms where agents learn. 2,000 train episodes of the
+# The budget ladder: ObsNav in bedrooms where agents learn. 2,000 train episodes of the
 # 20 train bedrooms, obsnav_small's 250 test episodes of the 5 unseen test bedrooms (variant 5),
 # the paper's PPO recipe (ppo=paper), 300k env steps a run, each tested at 30k, 100k and 150k too.
 # 8 envs in one process and one torch thread a run: two runs side by side on 2 cores (jobs=2).

@@ -1,4 +1,4 @@
-# A pilot on the ladder (issue 23): PPO with a cost on a failed End (task.rewards.failed_end: an End
+# A pilot on the ladder: PPO with a cost on a failed End (task.rewards.failed_end: an End
 # away from the target; the paper has no such term), against the early-End collapse (the ladder's PPO
 # seed 1 ended every episode within a few steps until 110k). Everything else is obsnav_ladder's: its
 # episodes, recipe, budget and rungs, so the runs join its records (records_in) and its table compares

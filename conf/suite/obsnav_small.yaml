@@ -14,7 +14,7 @@ methods:
   rgbd_k: [model=rgbd_k]                     # RGB-D-K: the NIE network trained by PPO alone
   # the dynamics benchmark's SE(3) pose engine (results/dynamics_bedrooms_64) in place of the affine one
   nie-pretrained-rigid: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64_rigid.pt]
-# the baselines and the engine comparison: 3 seeds (issue 12's minimum)
+# the baselines and the engine comparison: 3 seeds (the fewest a verdict is given on)
 method_seeds: {rgbd_s: [0, 1, 2], rgbd_k: [0, 1, 2], nie-pretrained-rigid: [0, 1, 2]}
 train: [episodes=episodes/obsnav_small/train.jsonl, total_steps=30000, max_episode_steps=100, num_envs=4,
         vector=sync, torch_threads=1, progress=false]
