@@ -25,7 +25,8 @@ Measures, on the same ObsNav episodes and env settings:
   that overlapping the envs' stepping with the learner (double-buffered
   sampling) could give here: every core busy all the time, cores / CPU per step;
 - with ``--envs 4,8,16``: env-only and our PPO again at each further count.
-Targets (the throughput this bench was written to reach): ours >= 0.65 x env-only (NIE 0.55x, joint NIE 0.45x); ours >= 2 x sb3-contrib.
+Targets (the throughput this bench was written to reach): ours >= 0.65 x env-only (NIE 0.55x,
+joint NIE 0.45x); ours >= 2 x sb3-contrib.
 
 The split shows where a training step's time goes: waiting on the envs
 (stepping in their processes) or in the learner (forward passes, update);

@@ -3,8 +3,15 @@
 Every entry point (``python -m collect``, ``rl.train``, ``train_nie``, ...) goes
 through :func:`hydra_command` or :func:`run_main`, so a bad input always ends
 the same way: one line on stderr starting with ``error:``, exit status 2. Bad
-input is a :class:`UsageError` (or a missing or unwritable path the user gave);
-anything else is a bug and keeps its traceback, exit status 1.
+input is a :class:`UsageError`; anything else is a bug and keeps its traceback,
+exit status 1. The machine's faults are one family (:func:`machine_fault`): a
+full disk or a read-only file system anywhere, and a missing path, a symlink
+loop, no permission or a file where a folder belongs (or the reverse) on a path
+that came from the command's settings, are one line naming the path and what to
+do, exit 2. The boundary tells those from the code's own files by where the path
+came from (the settings' values), not by the exception's class: an OSError on a
+path of the code's own keeps its traceback. Ctrl-C and SIGTERM stop a command
+with one line, "stopped ...; rerun the same command to go on" (exit 130, 143).
 Hydra's own errors (an unknown key, override syntax, a missing config group
 option) become one line too, naming the keys that exist where one was wrong;
 set ``HYDRA_FULL_ERROR=1`` for Hydra's full report.
@@ -14,12 +21,16 @@ This package imports nothing else of the project: it sits below ``sim``.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import NoReturn
 
@@ -35,8 +46,123 @@ class UsageError(ValueError):
     that library callers catching ValueError keep working."""
 
 
-# what a command reports in one line: UsageError and the OSErrors that name a path the user gave
-USER_ERRORS = (UsageError, FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError)
+class MissingInput(UsageError, FileNotFoundError):
+    """A file or folder a setting names is not there (a FileNotFoundError too, for library callers)."""
+
+
+class Stopped(KeyboardInterrupt):
+    """SIGTERM, raised in the main process as Ctrl-C is, so that every cleanup on the way out runs."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+# what a command reports in one line: UsageError (and machine faults, told apart by machine_fault)
+USER_ERRORS = (UsageError,)
+
+# the paths a command's settings name (hydra_command and cli.args.settings fill it): an OSError on one of
+# them, or inside one, is the machine's or the user's to fix; one elsewhere is the code's own (a bug)
+_SETTING_PATHS: set[str] = set()
+
+# errors that are the machine's whichever path they hit
+_ANYWHERE = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is used up", errno.EROFS: None}
+_WHAT_TO_DO = {
+    errno.ENOSPC: "free some space and rerun the same command (finished work is kept)",
+    errno.EDQUOT: "free some space and rerun the same command (finished work is kept)",
+    errno.EROFS: "it is on a read-only file system: give a path on a writable one",
+    errno.ELOOP: "it is a symlink loop: fix or remove the link",
+    errno.ENOTDIR: "a file stands where a folder belongs: give a folder, or move the file away",
+    errno.EISDIR: "a folder stands where a file belongs: give a file's path",
+    errno.ENOENT: "no such file or folder: check the path",
+    errno.EACCES: "no permission: give a path you may read and write, or change its permissions",
+    errno.EPERM: "not permitted: give a path you may read and write, or change its permissions",
+    errno.EEXIST: "something of that name is there already: give another path, or move it away",
+    errno.ENAMETOOLONG: "the name is too long: give a shorter path",
+}
+
+
+def note_setting_paths(values: Iterable) -> None:
+    """Remember the strings among a command's settings (nested dicts and lists too) as paths it was given."""
+    stack = list(values)
+    while stack:
+        value = stack.pop()
+        if isinstance(value, dict):
+            stack += list(value.values())
+        elif isinstance(value, (list, tuple)):
+            stack += list(value)
+        elif isinstance(value, str) and value and value not in (".", "/") and "\n" not in value:
+            _SETTING_PATHS.add(os.path.abspath(value))
+
+
+def _setting_path(path) -> str | None:
+    """The setting's path that ``path`` is or lies in, else None (cwd and its parents never count)."""
+    if path is None:
+        return None
+    try:
+        where = os.path.abspath(os.fsdecode(path))
+    except (TypeError, ValueError):
+        return None
+    here = os.getcwd()
+    for given in sorted(_SETTING_PATHS, key=len, reverse=True):
+        if given == here or here.startswith(given.rstrip("/") + "/"):
+            continue
+        if where == given or where.startswith(given.rstrip("/") + "/"):
+            return given
+    return None
+
+
+def machine_fault(err: BaseException) -> str | None:
+    """The one line for an OSError that is the machine's or a setting's path's (see the module's doc),
+    or None for a bug (an OSError on the code's own files keeps its traceback)."""
+    if not isinstance(err, OSError):
+        return None
+    if err.errno is None:  # raised by the project with its own message (no path, no errno): said as it is
+        return str(err)
+    path = err.filename if err.filename is not None else err.filename2
+    anywhere = err.errno in _ANYWHERE
+    if not anywhere and _setting_path(path) is None and _setting_path(err.filename2) is None:
+        return None
+    reason = os.strerror(err.errno) if err.errno else str(err)
+    where = f"{os.fsdecode(path)}: " if path is not None else ""
+    if path is not None and err.filename2 is not None:
+        where = f"{os.fsdecode(path)} -> {os.fsdecode(err.filename2)}: "
+    todo = _WHAT_TO_DO.get(err.errno, "check the path and rerun the same command")
+    return f"{where}{reason} ({_ANYWHERE.get(err.errno) or errno.errorcode.get(err.errno, 'OSError')}); {todo}"
+
+
+def stopped_message(err: KeyboardInterrupt) -> str:
+    how = "SIGTERM" if isinstance(err, Stopped) else "Ctrl-C"
+    return f"stopped ({how}); rerun the same command to go on"
+
+
+def _exit_stopped(err: KeyboardInterrupt) -> NoReturn:
+    print(stopped_message(err), file=sys.stderr)
+    sys.exit(128 + (err.signum if isinstance(err, Stopped) else signal.SIGINT))
+
+
+@contextlib.contextmanager
+def stop_on_sigterm():
+    """SIGTERM raises :class:`Stopped` in this process (the main thread), so that it stops as Ctrl-C
+    does: every ``finally`` on the way out runs. A forked child that inherited the handler dies as by
+    default (pools terminate their workers with SIGTERM)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    main_pid = os.getpid()
+
+    def handler(signum, frame):
+        if os.getpid() != main_pid:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise Stopped(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _slug(text) -> str:
@@ -88,13 +214,20 @@ def run_main(
     from omegaconf.errors import OmegaConfBaseException
 
     try:
-        code = main()
+        with stop_on_sigterm():
+            code = main()
     except errors as err:
         fail(err)
     except (HydraException, OmegaConfBaseException) as err:
         if config_name is None or os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
         fail(hydra_message(err, config_name))
+    except KeyboardInterrupt as err:
+        _exit_stopped(err)
+    except OSError as err:
+        if (line := machine_fault(err)) is None:
+            raise
+        fail(line)
     sys.exit(code or 0)
 
 
@@ -115,10 +248,21 @@ def hydra_command(
 
     @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base="1.3")
     def _main(cfg: DictConfig) -> None:
+        from hydra.core.hydra_config import HydraConfig
+
+        output_dir = HydraConfig.get().runtime.output_dir
         try:
+            with contextlib.suppress(Exception):  # (an interpolation that fails is said below, by to_object)
+                note_setting_paths([OmegaConf.to_container(cfg, resolve=True)])
             job(OmegaConf.to_object(cfg) if typed else OmegaConf.to_container(cfg, resolve=True))
         except errors as err:
+            remove_hydra_output(output_dir)  # a refused command leaves nothing behind
             fail(err)
+        except OSError as err:
+            if (line := machine_fault(err)) is None:
+                raise
+            remove_hydra_output(output_dir)
+            fail(line)
 
     def main() -> None:
         from hydra.errors import HydraException
@@ -131,11 +275,18 @@ def hydra_command(
         before = os.environ.get("HYDRA_FULL_ERROR")
         os.environ["HYDRA_FULL_ERROR"] = "1"
         try:
-            _main()
+            with stop_on_sigterm():
+                _main()
         except (HydraException, OmegaConfBaseException) as err:
             if before == "1":
                 raise
             fail(hydra_message(err, config_name))
+        except KeyboardInterrupt as err:
+            _exit_stopped(err)
+        except OSError as err:  # e.g. Hydra's own output folder on a full or read-only disk
+            if (line := machine_fault(err)) is None:
+                raise
+            fail(line)
         finally:  # as it was: a command run in-process (tests) leaves no trace
             if before is None:
                 os.environ.pop("HYDRA_FULL_ERROR", None)
@@ -143,6 +294,28 @@ def hydra_command(
                 os.environ["HYDRA_FULL_ERROR"] = before
 
     return main
+
+
+def remove_hydra_output(output_dir: str | os.PathLike) -> None:
+    """Remove what Hydra wrote for a refused command: its output folder, where it holds nothing else
+    than Hydra's own files (``.hydra/``, the job's log), and the folders above it left empty: up to the
+    cwd, or outside it those a setting names (``${out}/hydra``: out)."""
+    folder = Path(output_dir).resolve()
+    here = Path.cwd().resolve()
+    if folder == here or here.is_relative_to(folder) or not folder.is_dir():
+        return
+    entries = list(folder.iterdir())
+    if any(not (e.name == ".hydra" or (e.is_file() and e.suffix == ".log")) for e in entries):
+        return  # someone else's files too: keep all
+    with contextlib.suppress(OSError):
+        for entry in entries:
+            shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+        folder.rmdir()
+        for parent in folder.parents:
+            named = str(parent) in _SETTING_PATHS or parent.is_relative_to(here)
+            if parent == here or not named or any(parent.iterdir()):
+                break
+            parent.rmdir()
 
 
 def hydra_message(err: Exception, config_name: str) -> str:

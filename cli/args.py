@@ -10,10 +10,10 @@ is refused in one line that gives the command as it is written now (:func:`key_v
 from __future__ import annotations
 
 import sys
-from dataclasses import fields
+from dataclasses import asdict, fields
 from typing import TypeVar
 
-from cli import UsageError
+from cli import UsageError, note_setting_paths
 
 T = TypeVar("T")
 
@@ -77,10 +77,12 @@ def settings(schema: type[T], argv: list[str] | None, command: str, positional: 
         raise UsageError(f"python -m {command}: {str(err).splitlines()[0]}") from None
     try:
         merged = OmegaConf.merge(OmegaConf.structured(schema), given)
-        return OmegaConf.to_object(merged)
+        result = OmegaConf.to_object(merged)
     except ConfigKeyError as err:
         raise UsageError(f"unknown setting {err.full_key or err.key}; valid settings here: {valid}") from None
     except MissingMandatoryValue as err:
         raise UsageError(f"python -m {command} needs {err.full_key}=...; settings: {valid}") from None
     except ValidationError as err:
         raise UsageError(f"{err.full_key}: {str(err).strip().splitlines()[0]}") from None
+    note_setting_paths([asdict(result)])  # an OSError on one of them is the machine's, not a bug
+    return result

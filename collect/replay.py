@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cli import MissingInput
 from data.readers import iter_shard, shard_files
 from sim.catalog import CATEGORIES
 from sim.world import World
@@ -17,7 +18,7 @@ def _source_rows(source: Path, shard_name: str) -> Iterator[dict]:
     fmt = "parquet" if shard_files(source, "parquet") else "mcap"
     path = source / fmt / f"{shard_name}.{fmt}"
     if not path.exists():
-        raise FileNotFoundError(f"{path}: the source shard is missing; the source dataset is incomplete")
+        raise MissingInput(f"{path}: the source shard is missing; the source dataset is incomplete")
     return iter_shard(path)
 
 

@@ -10,6 +10,7 @@ import json
 from collections.abc import Iterator
 from pathlib import Path
 
+from cli import MissingInput
 from data.atomic import held_by
 from data.errors import DatasetError, ShardError
 from data.mcap_io import iter_mcap_records
@@ -46,7 +47,7 @@ def load_manifest(root: str | Path) -> dict:
                 f"being collected by pid {', '.join(map(str, pids))} (no {MANIFEST} until every shard is done)",
                 "wait for it to finish",
             ) from None
-        raise FileNotFoundError(
+        raise MissingInput(
             f"{root} has no {MANIFEST}: it is not a finished dataset; rerun the collect command that made it"
         ) from None
     except ValueError as err:  # JSON syntax, or bytes that are not UTF-8
@@ -71,7 +72,7 @@ def shard_files(root: str | Path, fmt: str) -> list[Path]:
     if not files:
         have = sorted({f for s in manifest["shards"] for f in s["files"]})
         hint = "; add them with `python -m data.convert dataset=DIR`" if fmt == "parquet" and "mcap" in have else ""
-        raise FileNotFoundError(f"{root} has no {fmt} shards (it has: {', '.join(have) or 'none'}){hint}")
+        raise MissingInput(f"{root} has no {fmt} shards (it has: {', '.join(have) or 'none'}){hint}")
     return files
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import torch
 
-from cli import UsageError
+from cli import MissingInput, UsageError
 
 
 class TorchFileError(UsageError):
@@ -25,7 +25,7 @@ def load_torch_file(path: str | Path, fix: str, map_location="cpu") -> object:
     :class:`TorchFileError` naming the file, what is wrong and ``fix`` (what the user can do)."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file; {fix}")
+        raise MissingInput(f"{path}: no such file; {fix}")
     try:
         with zipfile.ZipFile(path) as archive:
             bad = archive.testzip()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cli import UsageError
+from cli import MissingInput, UsageError
 from data.torch_file import load_torch_file
 from nie_models.encoders import VisualEncoder
 from nie_models.nie import NeuralInteractionEngine, NIEConfig
@@ -20,7 +20,7 @@ def load_nie(path: str | Path, map_location="cpu") -> tuple[NeuralInteractionEng
     """(engine, visual encoder or None, the file's metadata)."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no pretrained NIE here; train one with `python -m train_nie data=DIR`")
+        raise MissingInput(f"{path}: no pretrained NIE here; train one with `python -m train_nie data=DIR`")
     blob = load_torch_file(path, "train it again with `python -m train_nie data=DIR export=PATH`", map_location)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise UsageError(

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from cli import UsageError
+from cli import MissingInput, UsageError
 from data.atomic import atomic_path
 from data.torch_file import load_torch_file
 from nie_models.encoders import DEPTH_SCALE_M
@@ -130,7 +130,7 @@ def load_segmenter(path: str | Path, map_location="cpu") -> tuple[Segmenter, dic
     """(the segmenter in eval mode, the file's metadata), without Lightning."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no segmenter here; train one with `python -m train_seg data=DIR`")
+        raise MissingInput(f"{path}: no segmenter here; train one with `python -m train_seg data=DIR`")
     blob = load_torch_file(path, "train it again with `python -m train_seg data=DIR`", map_location)
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         found = blob.get("format") if isinstance(blob, dict) else "?"

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cli import MissingInput
 from cli.args import settings
 from report import results
 from report.tables import gather, suite_report, update_readme, write_tables
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
     table = gather(runs, args.split)
     if not table:
         where = ", ".join(f"{r}/*/eval_{args.split}.json" for r in runs)
-        raise FileNotFoundError(f"no {where}; run `python -m rl.eval run=DIR` first")
+        raise MissingInput(f"no {where}; run `python -m rl.eval run=DIR` first")
     print(write_tables(table, out, args.split))
     curves: dict[str, list[Path]] = {}
     for r in runs:  # the same run name in several folders: one curve, their mean

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cli import MissingInput
 from data.atomic import write_json_atomic
 from rl.config import RANDOM
 from rl.metrics import EFFORT_METRICS
@@ -42,7 +43,7 @@ def load_records(folder: str | Path) -> dict[str, list[dict]]:
     for path in sorted(folder.glob("*/seed*.json")):
         records.setdefault((record := read_record(path))["method"], []).append(record)
     if not records:
-        raise FileNotFoundError(f"{folder}: no <method>/seed<k>.json records; run `python -m rl.suite` first")
+        raise MissingInput(f"{folder}: no <method>/seed<k>.json records; run `python -m rl.suite` first")
     return records
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from cli import UsageError
+from cli import MissingInput, UsageError
 from data.torch_file import load_torch_file
 from nie_models.policy import ActorCritic, PolicyConfig
 
@@ -71,7 +71,7 @@ def policy_file(run: Path, rung: int | None = None) -> Path:
         path = run / "rungs" / f"step{rung}.pt"
         if not path.exists():
             kept = sorted(int(p.stem[4:]) for p in (run / "rungs").glob("step*.pt") if p.stem[4:].isdigit())
-            raise FileNotFoundError(
+            raise MissingInput(
                 f"rung={rung}: {run} kept no policy at {rung} steps (kept: {kept or 'none'}); "
                 f"train it with eval_at=[{rung}]"
             )
@@ -79,4 +79,4 @@ def policy_file(run: Path, rung: int | None = None) -> Path:
     for name in FILES:
         if (run / name).exists():
             return run / name
-    raise FileNotFoundError(f"{run}: no {' or '.join(FILES)}; train with `python -m rl.train out={run}`")
+    raise MissingInput(f"{run}: no {' or '.join(FILES)}; train with `python -m rl.train out={run}`")

@@ -12,7 +12,7 @@ import json
 from dataclasses import MISSING, fields
 from pathlib import Path
 
-from cli import UsageError
+from cli import MissingInput, UsageError
 from data.atomic import write_json_atomic, write_text_atomic
 from rl.tasks import EPISODES_VERSION, TASKS, EpisodeSpec
 from sim.scenes import all_scene_names
@@ -31,7 +31,7 @@ def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec
     path = Path(path)
     meta_path = path.with_suffix(".json")
     if not path.exists() or not meta_path.exists():
-        raise FileNotFoundError(
+        raise MissingInput(
             f"{path}: no episode dataset; make one with `python -m rl.episodes task={task or 'obsnav'} "
             f"split={path.stem} count=N`"
         )

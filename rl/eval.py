@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 import torch
 
-from cli import UsageError, fail, hydra_command
+from cli import MissingInput, UsageError, fail, hydra_command
 from cli.platform_info import platform_info
 from data.atomic import atomic_path, own_folder, write_json_atomic
 from nie_models import zoo
@@ -300,13 +300,11 @@ def check_config(cfg: EvalConfig | dict) -> None:
     if cfg.segmentation not in MODES:
         raise UsageError(f"segmentation={cfg.segmentation!r}; valid: {', '.join(MODES)}")
     if cfg.segmentation == "learned" and not Path(cfg.segmenter).exists():
-        raise FileNotFoundError(
-            f"segmenter={cfg.segmenter}: no such file; train one with `python -m train_seg data=DIR`"
-        )
+        raise MissingInput(f"segmenter={cfg.segmenter}: no such file; train one with `python -m train_seg data=DIR`")
     if run != "random" and not any((Path(run) / f).exists() for f in checkpoint.FILES):
         runs = trained_runs(Path(run).parent)
         valid = ", ".join(runs[:8] + ["..."] * (len(runs) > 8) + ["random"])
-        raise FileNotFoundError(f"run={run}: no {' or '.join(checkpoint.FILES)} there; valid runs: {valid}")
+        raise MissingInput(f"run={run}: no {' or '.join(checkpoint.FILES)} there; valid runs: {valid}")
 
 
 def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> tuple[ActorCritic | RandomPolicy, str, Path, dict]:

@@ -13,7 +13,7 @@ import json
 import math
 from pathlib import Path
 
-from cli import UsageError, renew_generated_block
+from cli import MissingInput, UsageError, renew_generated_block
 from data.atomic import save_figure_atomic, write_text_atomic
 
 REFERENCE_LABELS = {"static": "static (nothing moves)", "egomotion": "ego-motion only (true camera motion)"}
@@ -29,7 +29,7 @@ def split_order(record: dict) -> list[str]:
 def load_records(folder: Path) -> list[dict]:
     records = [json.loads(p.read_text()) for p in sorted(Path(folder).glob("*.json"))]
     if not records:
-        raise FileNotFoundError(f"{folder}: no records; run `python -m train_nie.benchmark data=DIR` first")
+        raise MissingInput(f"{folder}: no records; run `python -m train_nie.benchmark data=DIR` first")
     datasets = {r["dataset_fingerprint"] for r in records}
     if len(datasets) > 1:
         raise UsageError(f"{folder}: records of {len(datasets)} different datasets; one folder per dataset")
