@@ -22,12 +22,12 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from cli import UsageError
+from cli import UsageError, checks
 from cli.platform_info import native_bf16
 from nie_models.zoo import ZooModel
 from rl.ppo import PPOConfig
 from rl.tasks import GenerationConfig, TaskConfig
-from sim.config import MAX_RESOLUTION, WorldConfig
+from sim.config import MAX_RESOLUTION, MIN_RESOLUTION, WorldConfig
 
 VECTORS = ("sync", "async")
 T = TypeVar("T")
@@ -81,8 +81,41 @@ class TrainConfig:
     # updates between gradient diagnostics in metrics.csv (each term's gradient on the encoder and the
     # engine, their cosine, Adam's eps share): two extra backward passes on one minibatch; 0: never
     diagnostics_every: int = 10
+    # train on an episode file of the test split (its episodes are the ones results are tested on): refused
+    # unless this says it is meant
+    train_on_test: bool = False
     ppo: PPOConfig = field(default_factory=PPOConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
+
+    def __post_init__(self):
+        """Every range, and the relations between settings: minibatches <= envs, total_steps >= one rollout."""
+        checks.choice("vector", self.vector, VECTORS)
+        for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every"):
+            checks.whole(key, getattr(self, key), 1)
+        check_resolution(self.resolution)
+        checks.seed("seed", self.seed)
+        checks.threads("torch_threads", self.torch_threads)
+        checks.whole("diagnostics_every", self.diagnostics_every, 0, why=" (updates; 0: never)")
+        checks.number("checkpoint_every_s", self.checkpoint_every_s, 0, low_open=True, why=" seconds")
+        checks.choice("amp", self.amp, AMP)
+        rungs = self.eval_at
+        if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= self.total_steps for r in rungs):
+            raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={self.total_steps}")
+        ppo = self.ppo
+        if isinstance(ppo, PPOConfig) and ppo.num_minibatches > self.num_envs:
+            raise UsageError(
+                f"ppo.num_minibatches={ppo.num_minibatches} with num_envs={self.num_envs}: a minibatch is a group of "
+                f"envs (whole sequences), so at most num_envs={self.num_envs} of them"
+            )
+        if isinstance(ppo, PPOConfig) and self.total_steps < ppo.rollout * self.num_envs:
+            raise UsageError(
+                f"total_steps={self.total_steps} is less than one rollout (ppo.rollout={ppo.rollout} x "
+                f"num_envs={self.num_envs} = {ppo.rollout * self.num_envs} env steps); ask for at least that many"
+            )
+
+
+SPLITS = ("train", "val", "test")
+SEGMENTATIONS = ("ground_truth", "learned")  # rl.perception.MODES
 
 
 @dataclass
@@ -110,6 +143,19 @@ class EvalConfig:
     # e.g. 1 when several runs share the cores: batch-1 steps thrash on shared threads
     # (4 episodes beside two training runs on 2 cores: 9.4 s with 1 thread, 16.7 s with 2)
     torch_threads: int | None = None
+    # write over an eval file made by another run or with other settings (count, seed, step limit, ...)
+    force: bool = False
+
+    def __post_init__(self):
+        checks.choice("split", self.split, SPLITS)
+        for key in ("count", "batch", "workers", "max_episode_steps"):
+            checks.whole(key, getattr(self, key), 1)
+        checks.whole("videos", self.videos, 0)
+        checks.whole("rung", self.rung, 1, null=True, why=" (env steps)")
+        checks.seed("seed", self.seed)
+        checks.threads("torch_threads", self.torch_threads)
+        checks.choice("segmentation", self.segmentation, SEGMENTATIONS)
+        checks.whole("resolution", self.resolution, POLICY_MIN_RESOLUTION, MAX_RESOLUTION)
 
 
 @dataclass
@@ -126,6 +172,17 @@ class EpisodesConfig:
     generation: GenerationConfig = field(default_factory=GenerationConfig)
     progress: bool = True
     workers: int = 1  # processes; the output does not depend on it
+    # replace an episode file made with other settings (another count, seed, scenes, generation)
+    force: bool = False
+
+    def __post_init__(self):
+        checks.choice("split", self.split, SPLITS)
+        checks.whole("count", self.count, 1, null=True, why=" (null: the paper's count for the split)")
+        checks.seed("seed", self.seed)
+        checks.whole("workers", self.workers, 1)
+        checks.whole("resolution", self.resolution, MIN_RESOLUTION, MAX_RESOLUTION)
+        if not isinstance(self.out, str) or not self.out:
+            raise UsageError(f"out={self.out!r}; give a folder, e.g. out=episodes/obsnav")
 
 
 RANDOM = "random"  # the method name of a suite's untrained uniform policy (random_baseline: true)
@@ -246,23 +303,8 @@ def as_eval_config(cfg) -> EvalConfig:
 
 
 def check_train_config(cfg: TrainConfig) -> torch.device:
-    """Refuse, in one line naming what is valid, settings that would fail later; returns the device."""
-    if cfg.vector not in VECTORS:
-        raise UsageError(f"vector={cfg.vector!r}; valid: {', '.join(VECTORS)}")
-    for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every"):
-        if getattr(cfg, key) < 1:
-            raise UsageError(f"{key}={getattr(cfg, key)!r}; must be an integer >= 1")
-    check_resolution(cfg.resolution)
-    check_seed(cfg.seed)
-    if cfg.torch_threads is not None and cfg.torch_threads < 1:
-        raise UsageError(f"torch_threads={cfg.torch_threads!r}; must be an integer >= 1, or null")
-    if cfg.diagnostics_every < 0:
-        raise UsageError(f"diagnostics_every={cfg.diagnostics_every!r}; must be updates >= 1, or 0 for never")
-    rungs = cfg.eval_at
-    if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg.total_steps for r in rungs):
-        raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg.total_steps}")
-    if not cfg.checkpoint_every_s > 0:
-        raise UsageError(f"checkpoint_every_s={cfg.checkpoint_every_s!r}; must be a number of seconds > 0")
+    """What needs the machine: the device and amp on it, and the world as a whole (its resolution too);
+    every range was checked when the config was made (``TrainConfig.__post_init__``). Returns the device."""
     cfg.world.validate()  # the camera, actions and physics settings, before anything is written
     device = device_from(cfg.device)
     check_amp(cfg.amp, device)

@@ -16,7 +16,7 @@ import torch
 import torch.distributed as dist
 from torch.distributions import Categorical
 
-from cli import UsageError
+from cli import UsageError, checks
 from nie_models.nie import nie_loss
 from nie_models.policy import ActorCritic
 from rl.rollout import Rollout
@@ -52,6 +52,16 @@ class PPOConfig:
     max_grad_norm: float = 0.5
 
     def __post_init__(self):
+        # ranges (docs/settings.md gives each); minibatches <= envs and total_steps >= one rollout: rl.train's
+        for key in ("rollout", "epochs", "num_minibatches"):
+            checks.whole(f"ppo.{key}", getattr(self, key), 1)
+        checks.number("ppo.clip", self.clip, 0, low_open=True)
+        checks.number("ppo.lr", self.lr, 0, low_open=True)
+        checks.number("ppo.gamma", self.gamma, 0, 1, low_open=True, why=" (the discount)")
+        checks.number("ppo.gae_lambda", self.gae_lambda, 0, 1)
+        checks.number("ppo.max_grad_norm", self.max_grad_norm, 0, low_open=True)
+        for key in ("value_coef", "entropy_coef"):
+            checks.number(f"ppo.{key}", getattr(self, key), 0)
         if self.advantage_norm not in ADVANTAGE_NORMS:
             raise UsageError(f"ppo.advantage_norm={self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}")
         if self.nie_average not in NIE_AVERAGES:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cli import UsageError
+from cli import UsageError, checks
 from sim.vocab import VARIANTS
 
 RENDERERS = ("tiny", "egl")
@@ -29,12 +29,32 @@ class CameraConfig:
     renderer: str = "tiny"  # "tiny": pybullet's CPU TinyRenderer; "egl": hardware OpenGL (needs a GPU)
     shadows: bool = False
 
+    def __post_init__(self):
+        self.check()
+
+    def check(self) -> None:
+        """This group's ranges (``validate`` checks them again, after any change in place); the resolution is
+        checked by ``validate`` and by the command whose ``resolution`` it follows, in that command's words."""
+        checks.number("camera.fov_deg", self.fov_deg, 0, 180, True, True, why=" degrees (the paper: 90)")
+        checks.number("camera.height_m", self.height_m, 0, low_open=True)
+        checks.number("camera.near_m", self.near_m, 0, low_open=True)
+        checks.number("camera.far_m", self.far_m, 0, low_open=True)
+        checks.choice("camera.renderer", self.renderer, RENDERERS)
+
 
 @dataclass
 class AgentConfig:
     radius_m: float = 0.2
     height_m: float = 1.5  # collision cylinder height
     start_horizon_deg: float = 30.0  # looking down a little, so objects on the floor are in view
+
+    def __post_init__(self):
+        self.check()
+
+    def check(self) -> None:
+        checks.number("agent.radius_m", self.radius_m, 0, low_open=True)
+        checks.number("agent.height_m", self.height_m, 0, low_open=True)
+        checks.number("agent.start_horizon_deg", self.start_horizon_deg, -90, 90)
 
 
 @dataclass
@@ -52,6 +72,25 @@ class ActionConfig:
     push_force_n: float = 100.0  # per kg in mass_scaled mode
     push_duration_s: float = 0.02  # the force acts for one Unity fixed step in AI2-THOR
 
+    def __post_init__(self):
+        self.check()
+
+    def check(self) -> None:
+        checks.number("actions.move_m", self.move_m, 0, low_open=True)
+        checks.number("actions.look_deg", self.look_deg, 0, 90, low_open=True)
+        checks.number("actions.horizon_min_deg", self.horizon_min_deg, -90, 90)
+        checks.number("actions.horizon_max_deg", self.horizon_max_deg, -90, 90)
+        if self.horizon_min_deg > self.horizon_max_deg:
+            raise UsageError(
+                f"actions.horizon_min_deg={self.horizon_min_deg} is above actions.horizon_max_deg="
+                f"{self.horizon_max_deg}; need min <= max"
+            )
+        checks.number("actions.reach_m", self.reach_m, 0, low_open=True)
+        checks.whole("actions.min_visible_pixels", self.min_visible_pixels, 1)
+        checks.choice("actions.push_mode", self.push_mode, PUSH_MODES)
+        checks.number("actions.push_force_n", self.push_force_n, 0, low_open=True)
+        checks.number("actions.push_duration_s", self.push_duration_s, 0, low_open=True)
+
 
 @dataclass
 class PhysicsConfig:
@@ -66,6 +105,17 @@ class PhysicsConfig:
     penetration_m: float = 0.01  # two bodies overlapping this deep (pybullet contact distance) is one too
     sleeping: bool = True
 
+    def __post_init__(self):
+        self.check()
+
+    def check(self) -> None:
+        checks.number("physics.timestep_s", self.timestep_s, 0, 0.1, low_open=True, why=" seconds (60 Hz: 0.0167)")
+        checks.whole("physics.solver_iterations", self.solver_iterations, 1)
+        checks.number("physics.settle_max_s", self.settle_max_s, 0, low_open=True)
+        checks.whole("physics.settle_check_every", self.settle_check_every, 1)
+        for key in ("rest_linear_mps", "rest_angular_rps", "escape_margin_m", "floor_sink_m", "penetration_m"):
+            checks.number(f"physics.{key}", getattr(self, key), 0)
+
 
 @dataclass
 class WorldConfig:
@@ -75,13 +125,20 @@ class WorldConfig:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     grid_m: float = 0.25
 
-    def validate(self) -> WorldConfig:
-        """Check cross-field rules; raise ValueError saying what to change."""
+    def __post_init__(self):
+        self.validate(resolution=False)  # the command whose `resolution` it follows checks that, in its words
+
+    def validate(self, resolution: bool = True) -> WorldConfig:
+        """Check every group's ranges and the cross-field rules; raise a UsageError saying what to change."""
+        for group in (self.camera, self.agent, self.actions, self.physics):
+            if hasattr(group, "check"):  # (a dict here is an unconverted node: world_config_from converts it)
+                group.check()
+        checks.number("grid_m", self.grid_m, 0, low_open=True)
         if self.camera.renderer not in RENDERERS:
             raise UsageError(f"camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
         if self.actions.push_mode not in PUSH_MODES:
             raise UsageError(f"actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}")
-        if not MIN_RESOLUTION <= self.camera.resolution <= MAX_RESOLUTION:
+        if resolution and not MIN_RESOLUTION <= self.camera.resolution <= MAX_RESOLUTION:
             raise UsageError(
                 f"camera.resolution={self.camera.resolution}; must be {MIN_RESOLUTION} to {MAX_RESOLUTION} pixels "
                 "(beyond that a frame buffer, a shard's rows and a rollout's images outgrow this machine's memory)"

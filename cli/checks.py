@@ -1,0 +1,80 @@
+"""Range checks for the settings' dataclasses: each validates its own fields in ``__post_init__``.
+
+Every check raises :class:`cli.UsageError` with one line naming the setting (as a user writes it, dotted),
+its value and what is valid, so a bad value is refused where it is declared, before any command writes.
+A value still MISSING (``"???"``: a config group's file fills it in later) is not checked.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cli import UsageError
+
+MISSING = "???"
+
+
+def _given(value) -> bool:
+    return value is not None and value != MISSING
+
+
+def whole(name: str, value, low: int | None = None, high: int | None = None, null: bool = False, why: str = "") -> None:
+    """An integer (not a bool) within [low, high]; None too where ``null``."""
+    if value == MISSING or (value is None and null):
+        return
+    bounds = (
+        f" from {low} to {high}" if low is not None and high is not None else f" >= {low}" if low is not None else ""
+    )
+    if isinstance(value, bool) or not isinstance(value, int) or (low is not None and value < low):
+        raise UsageError(f"{name}={value!r}; must be an integer{bounds}{', or null' if null else ''}{why}")
+    if high is not None and value > high:
+        raise UsageError(f"{name}={value!r}; must be an integer{bounds}{', or null' if null else ''}{why}")
+
+
+def number(
+    name: str,
+    value,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    null: bool = False,
+    why: str = "",
+) -> None:
+    """A finite number within its bounds (``low_open``: ``> low``, else ``>= low``; the same for ``high``)."""
+    if value == MISSING or (value is None and null):
+        return
+    left = "(" if low_open else "["
+    right = ")" if high_open else "]"
+    if low is not None and high is not None:
+        valid = f"in {left}{low:g}, {high:g}{right}"
+    elif low is not None:
+        valid = f"{'>' if low_open else '>='} {low:g}"
+    elif high is not None:
+        valid = f"{'<' if high_open else '<='} {high:g}"
+    else:
+        valid = "a finite number"
+    message = f"{name}={value!r}; must be {valid}{', or null' if null else ''}{why}"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise UsageError(message)
+    if low is not None and (value <= low if low_open else value < low):
+        raise UsageError(message)
+    if high is not None and (value >= high if high_open else value > high):
+        raise UsageError(message)
+
+
+def choice(name: str, value, choices) -> None:
+    if _given(value) and value not in choices:
+        raise UsageError(f"{name}={value!r}; valid: {', '.join(map(str, choices))}")
+
+
+def seed(name: str, value) -> None:
+    """Seeds go to torch, numpy and Python: 0 to 2**31 - 1 fits all of them."""
+    if value == MISSING:
+        return
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**31:
+        raise UsageError(f"{name}={value!r}; must be an integer from 0 to {2**31 - 1}")
+
+
+def threads(name: str, value) -> None:
+    whole(name, value, 1, null=True)
