@@ -78,3 +78,20 @@ def seed(name: str, value) -> None:
 
 def threads(name: str, value) -> None:
     whole(name, value, 1, null=True)
+
+
+def typed(schema: type, cfg, command: str):
+    """``schema``'s dataclass from itself, from Hydra's DictConfig or from its plain dict (a test's, a
+    script's), checked against the schema on the way (a wrong type or an unknown key is one line) and
+    then by the dataclasses' own ``__post_init__``."""
+    from omegaconf import DictConfig, OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    if isinstance(cfg, schema):
+        return cfg
+    node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
+    except OmegaConfBaseException as err:
+        key = f"{err.full_key}: " if getattr(err, "full_key", None) else ""
+        raise UsageError(f"{command} settings: {key}{str(err).strip().splitlines()[0]}") from None

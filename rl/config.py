@@ -19,8 +19,7 @@ from typing import Any, TypeVar
 
 import torch
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf import MISSING
 
 from cli import UsageError, checks
 from cli.platform_info import native_bf16
@@ -284,14 +283,7 @@ def check_seed(seed: int) -> None:
 def as_config(schema: type[T], cfg, command: str) -> T:
     """``schema``'s dataclass from itself, from Hydra's DictConfig, or from its plain dict (a test's, a
     checkpoint's), checked against the schema on the way (a wrong type or unknown key is one line)."""
-    if isinstance(cfg, schema):
-        return cfg
-    node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
-    try:
-        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
-    except OmegaConfBaseException as err:
-        key = f"{err.full_key}: " if getattr(err, "full_key", None) else ""
-        raise UsageError(f"{command} settings: {key}{str(err).strip().splitlines()[0]}") from None
+    return checks.typed(schema, cfg, command)
 
 
 def as_train_config(cfg) -> TrainConfig:

@@ -56,7 +56,7 @@ class PPOConfig:
         for key in ("rollout", "epochs", "num_minibatches"):
             checks.whole(f"ppo.{key}", getattr(self, key), 1)
         checks.number("ppo.clip", self.clip, 0, low_open=True)
-        checks.number("ppo.lr", self.lr, 0, low_open=True)
+        checks.number("ppo.lr", self.lr, 0, why=" (0 keeps the weights)")
         checks.number("ppo.gamma", self.gamma, 0, 1, low_open=True, why=" (the discount)")
         checks.number("ppo.gae_lambda", self.gae_lambda, 0, 1)
         checks.number("ppo.max_grad_norm", self.max_grad_norm, 0, low_open=True)

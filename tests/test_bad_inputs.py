@@ -191,7 +191,9 @@ def test_every_writer_of_a_run_folder_refuses_one_in_use(tmp_path, episodes_file
     monkeypatch.setattr(data.readers, "load_manifest", lambda path: {"fingerprint": "f" * 64})  # any dataset
     out = tmp_path / "run"
     with try_lock(out / ".lock"):
-        cfg = {"out": str(out), "data": "d", "resume": True, "max_epochs": 1, "seed": 0}
+        from train_nie.config import TrainNIEConfig
+
+        cfg = TrainNIEConfig(out=str(out), data="d", max_epochs=1)
         with pytest.raises(FolderInUse, match=rf"out={out} is in use by pid {os.getpid()}"):
             with resumable_run(cfg, ("seed",)):
                 pass

@@ -169,7 +169,7 @@ def test_last_ckpt_is_renewed_every_epoch_even_without_a_better_val_loss(dataset
 def test_a_run_folder_resumes_only_its_own_run(dataset, tmp_path):
     out = tmp_path / "run"
     train(dataset, out, 1)
-    with pytest.raises(UsageError, match=r"out=.* already holds 1 epochs, beyond max_epochs=0: ask for max_epochs>=1"):
+    with pytest.raises(UsageError, match=r"max_epochs=0; must be an integer >= 1"):  # refused before it looks
         with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
             cfg = compose(
                 "train_nie", [*overrides(dataset, out, 1)[:3], "max_epochs=0", *overrides(dataset, out, 1)[4:]]
@@ -188,6 +188,10 @@ def test_a_run_folder_resumes_only_its_own_run(dataset, tmp_path):
     (other / "manifest.json").write_text(json.dumps(manifest))
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         cfg = compose("train_nie", [f"data={other}", *overrides(dataset, out, 2)[1:]])
+    with pytest.raises(UsageError, match=r"export=.*exported.pt holds a NIE engine of another run \(dataset_finger"):
+        cli.train(OmegaConf.to_container(cfg, resolve=True))  # the export is refused first: nothing is written
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("train_nie", [f"data={other}", *overrides(dataset, out, 2)[1:], "export="])
     with pytest.raises(UsageError, match=r"holds a run made with dataset .*ds \(fingerprint .*\), not .*other_dataset"):
         cli.train(OmegaConf.to_container(cfg, resolve=True))
 

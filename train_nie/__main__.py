@@ -11,39 +11,49 @@ also copied to ``export`` (default ``checkpoints/nie/pretrained.pt``, where
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
 from lightning.pytorch.loggers import TensorBoardLogger
 
-import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml composes)
-from cli import hydra_command
+from cli import UsageError, checks, hydra_command
 from data.atomic import atomic_path, write_json_atomic
 from data.dataset import TransitionDataModule
+from data.readers import load_manifest
+from nie_models.checkpoint import FORMAT
+from train_nie.config import TrainNIEConfig  # (importing it registers the schema conf/train_nie.yaml composes)
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
-from training.run_folder import RunFolder, resumable_run
+from training.run_folder import RunFolder, check_export, resumable_run
 from training.trainer import require_splits, resumable_trainer
 
 # the settings that change what is learnt: a run folder resumes only a run made with the same ones
 RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "nie")
 
 
-def train(cfg: dict) -> dict:
+def train(cfg: TrainNIEConfig | dict) -> dict:
+    """Pretrain as ``cfg`` says (a TrainNIEConfig, or its dict: a test's); returns the test metrics."""
+    cfg = checks.typed(TrainNIEConfig, cfg, "train_nie")
+    fingerprint = load_manifest(cfg.data)["fingerprint"]  # (a clear error if data is no finished dataset)
+    same = {"dataset_fingerprint": fingerprint, "nie_config": asdict(cfg.nie)}
+    check_export(cfg.export, FORMAT, "NIE engine", same, cfg.force)  # before an hour of training
     with resumable_run(cfg, RESULT_KEYS) as run:  # the dataset, the folder's lock, threads and seeds
         return _fit(cfg, run)
 
 
-def _fit(cfg: dict, run: RunFolder) -> dict:
+def _fit(cfg: TrainNIEConfig, run: RunFolder) -> dict:
     data, manifest, out, last, resume = run.data, run.manifest, run.out, run.last, run.resume
-    dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
+    dm = TransitionDataModule(data, cfg.batch_size, cfg.num_workers, cfg.max_objects, cfg.seed)
     dm.setup()
     require_splits(dm.datasets, data, example="scenes=kitchens")
-    model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
+    model = NIEPretraining(manifest["config"]["resolution"], asdict(cfg.nie), cfg.lr, cfg.weight_decay)
     tensorboard = TensorBoardLogger(out, name="tensorboard", version="")
     fit = resumable_trainer(run, cfg, "val/loss", "min", loggers=(tensorboard,), deterministic="warn")
     trainer, best, metrics_log = fit.trainer, fit.best, fit.metrics_log
     trainer.fit(model, dm, ckpt_path=last if resume else None)
+    if not best.best_model_path:  # no epoch ran (e.g. trainer.limit_train_batches=0): nothing to export
+        raise UsageError(f"train_nie trained no epoch into {out} (see trainer.* settings): nothing to test or export")
     model = NIEPretraining.load_from_checkpoint(best.best_model_path)
     metrics = {}
     if len(dm.datasets["test"]):
@@ -52,24 +62,24 @@ def _fit(cfg: dict, run: RunFolder) -> dict:
     if trainer.is_global_zero:
         loss_curves(metrics_log.path, out / "loss_curves.png")
         split = "test" if len(dm.datasets["test"]) else "val"
-        samples = sample_predictions(model, dm.datasets[split], cfg["plots"]["samples"], cfg["seed"])
+        samples = sample_predictions(model, dm.datasets[split], cfg.plots.samples, cfg.seed)
         if samples:
             keypoint_figure(samples, out / "keypoints.png")
         export = model.export() | {"dataset": str(data), "dataset_fingerprint": manifest["fingerprint"]}
-        for path in [out / "nie.pt"] + ([Path(cfg["export"])] if cfg["export"] else []):
+        for path in [out / "nie.pt"] + ([Path(cfg.export)] if cfg.export else []):
             with atomic_path(path) as tmp:  # a killed export leaves the old file, never a torn one
                 torch.save(export, tmp)
     return metrics
 
 
-def _train(config: dict) -> None:
-    metrics = train(config)
+def _train(cfg: TrainNIEConfig) -> None:
+    metrics = train(cfg)
     for k in sorted(metrics):
         print(f"{k}: {metrics[k]:.4f}")
-    print(f"wrote {config['out']} and {config['export']}")
+    print(f"wrote {cfg.out}" + (f" and {cfg.export}" if cfg.export else ""))
 
 
-main = hydra_command("train_nie", _train)
+main = hydra_command("train_nie", _train, typed=True)
 
 if __name__ == "__main__":
     main()

@@ -27,14 +27,14 @@ from pathlib import Path
 
 import torch
 
-import train_nie.config  # noqa: F401  (registers the schema conf/dynamics_benchmark.yaml composes)
-from cli import UsageError, code_version, hydra_command, python_m
+from cli import UsageError, checks, code_version, hydra_command, python_m
 from cli.platform_info import platform_info
 from data.atomic import finite_or_none, write_json_atomic
 from data.dataset import TransitionDataset, batch_loader
 from data.readers import load_manifest
 from sim.catalog import CATEGORIES
 from train_nie import leaderboard, open_loop
+from train_nie.config import DynamicsBenchmarkConfig  # (registers the schema conf/dynamics_benchmark.yaml composes)
 from train_nie.eval import evaluate, load_module
 from train_nie.module import NIEPretraining
 from train_nie.pose_error import pose_errors
@@ -98,62 +98,62 @@ def _renamed(table: dict) -> dict:
     return {g: {("model" if k == "nie" else k): v for k, v in row.items()} for g, row in table.items()}
 
 
-def score(module: NIEPretraining, cfg: dict) -> dict:
+def score(module: NIEPretraining, cfg: DynamicsBenchmarkConfig) -> dict:
     """Every figure of one model on each of the benchmark's splits."""
     splits = {}
-    for split in cfg["splits"]:
-        ds = TransitionDataset(cfg["data"], split, cfg["max_objects"])
+    for split in cfg.splits:
+        ds = TransitionDataset(cfg.data, split, cfg.max_objects)
         if not len(ds):
-            raise UsageError(f"{cfg['data']} has no {split} transitions; collect scenes of every split")
+            raise UsageError(f"{cfg.data} has no {split} transitions; collect scenes of every split")
         print(f"  {split}: {len(ds)} transitions", flush=True)
-        rollout = open_loop.rollout_errors(module, ds, cfg["rollout_steps"], cfg["batch_size"])
+        rollout = open_loop.rollout_errors(module, ds, cfg.rollout_steps, cfg.batch_size)
         splits[split] = {
             "transitions": len(ds),
-            "one_step": _renamed(evaluate(module, ds, cfg["batch_size"], cfg["num_workers"])),
-            "pose": push_pose_table(module, ds, cfg["batch_size"]),
+            "one_step": _renamed(evaluate(module, ds, cfg.batch_size, cfg.num_workers)),
+            "pose": push_pose_table(module, ds, cfg.batch_size),
             "rollout": {
                 "windows": rollout["windows"],
                 "slots": rollout["slots"],
-                "k": {str(k): _renamed({0: rollout[k]})[0] for k in range(1, cfg["rollout_steps"] + 1)},
+                "k": {str(k): _renamed({0: rollout[k]})[0] for k in range(1, cfg.rollout_steps + 1)},
             },
         }
     return splits
 
 
-def train(cfg: dict, name: str, folder: Path) -> float:
+def train(cfg: DynamicsBenchmarkConfig, name: str, folder: Path) -> float:
     """``python -m train_nie`` for one model (it resumes by itself); returns its seconds."""
-    args = [f"data={cfg['data']}", f"out={folder}", "export=", *cfg["train"], *cfg["models"][name]["train"]]
+    args = [f"data={cfg.data}", f"out={folder}", "export=", *cfg.train, *cfg.models[name].train]
     start = time.perf_counter()
     python_m(["train_nie", *args], folder / "benchmark.log")
     return time.perf_counter() - start
 
 
-def run_model(cfg: dict, name: str) -> Path:
-    record = Path(cfg["out"]) / f"{name}.json"
-    folder = Path(cfg["runs"]) / name
+def run_model(cfg: DynamicsBenchmarkConfig, name: str) -> Path:
+    record = Path(cfg.out) / f"{name}.json"
+    folder = Path(cfg.runs) / name
     seconds = None
     if not (folder / "nie.pt").exists():
         print(f"{name}: training in {folder}", flush=True)
         seconds = train(cfg, name, folder)
     print(f"{name}: scoring {folder / 'nie.pt'}", flush=True)
     module = load_module(folder / "nie.pt")
-    entry = cfg["models"][name]
+    entry = cfg.models[name]
     write_json_atomic(  # strict JSON: a category no test transition shows scores null, not NaN
         record,
         finite_or_none(
             {
                 "model": name,
-                "label": entry["label"],
-                "about": entry["about"],
-                "train_overrides": [*cfg["train"], *entry["train"]],
+                "label": entry.label,
+                "about": entry.about,
+                "train_overrides": [*cfg.train, *entry.train],
                 "nie_config": module.export()["nie_config"],
                 "parameters": sum(p.numel() for p in module.parameters()),
                 "train_seconds": seconds,  # of the call that trained it (a resumed run: its last part); None: earlier
-                "dataset": str(cfg["data"]),
+                "dataset": str(cfg.data),
                 "platform": platform_info(),
-                "dataset_fingerprint": load_manifest(cfg["data"])["fingerprint"],
+                "dataset_fingerprint": load_manifest(cfg.data)["fingerprint"],
                 "code_version": code_version(),
-                "command": f"python -m train_nie.benchmark data={cfg['data']} only=[{name}]",
+                "command": f"python -m train_nie.benchmark data={cfg.data} only=[{name}]",
                 "splits": score(module, cfg),
             }
         ),
@@ -161,16 +161,13 @@ def run_model(cfg: dict, name: str) -> Path:
     return record
 
 
-def run_benchmark(cfg: dict) -> list[Path]:
-    models = cfg["only"] or list(cfg["models"])
-    unknown = [m for m in models if m not in cfg["models"]]
-    if unknown:
-        raise UsageError(f"only={unknown}: not on the leaderboard; valid: {', '.join(cfg['models'])}")
-    if isinstance(cfg["rollout_steps"], bool) or not isinstance(cfg["rollout_steps"], int) or cfg["rollout_steps"] < 1:
-        raise UsageError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 1")
-    out = Path(cfg["out"])
-    if not cfg["report_only"]:
-        load_manifest(cfg["data"])  # a clear error if DIR is not a finished dataset
+def run_benchmark(cfg: DynamicsBenchmarkConfig | dict) -> list[Path]:
+    """The leaderboard's models as ``cfg`` says (its dataclass, or its dict: a test's); returns the records."""
+    cfg = checks.typed(DynamicsBenchmarkConfig, cfg, "train_nie.benchmark")  # `only`, ranges: checked there
+    models = cfg.only or list(cfg.models)
+    out = Path(cfg.out)
+    if not cfg.report_only:
+        load_manifest(cfg.data)  # a clear error if DIR is not a finished dataset
         for name in models:
             if (out / f"{name}.json").exists():
                 print(f"{name}: recorded in {out / f'{name}.json'}, skipped")
@@ -181,7 +178,7 @@ def run_benchmark(cfg: dict) -> list[Path]:
     return sorted(out.glob("*.json"))
 
 
-main = hydra_command("dynamics_benchmark", run_benchmark)
+main = hydra_command("dynamics_benchmark", run_benchmark, typed=True)
 
 if __name__ == "__main__":
     main()

@@ -13,13 +13,17 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
+from cli import UsageError, checks
 from nie_models.nie import NIEConfig
-from training.trainer import trainer_defaults
+from training.trainer import check_training, trainer_defaults
 
 
 def _trainer_defaults() -> dict[str, Any]:
     """Passed to ``lightning.Trainer`` (training.trainer): multi-GPU and multi-node training by config alone."""
     return trainer_defaults(gradient_clip_val=1.0)
+
+
+SPLITS = ("train", "val", "test")
 
 
 @dataclass
@@ -45,6 +49,11 @@ class TrainNIEConfig:
     nie: NIEConfig = field(default_factory=NIEConfig)  # nie.use_visual=false: the paper's "NIE w/o VO"
     trainer: dict[str, Any] = field(default_factory=_trainer_defaults)
     plots: PlotsConfig = field(default_factory=PlotsConfig)
+    force: bool = False  # write `export` over a file that is no engine of this dataset (a policy, another's)
+
+    def __post_init__(self):
+        check_training(self)
+        checks.whole("plots.samples", self.plots.samples, 0)
 
 
 @dataclass
@@ -61,6 +70,18 @@ class EvalNIEConfig:
     segmenter: Any = None
     # open-loop error over k = 1..rollout_steps consecutive steps (eval_<split>_rollout.*); 0: none
     rollout_steps: int = 5
+
+    def __post_init__(self):
+        check_splits(self.splits)
+        for key in ("batch_size", "max_objects"):
+            checks.whole(key, getattr(self, key), 1)
+        checks.whole("num_workers", self.num_workers, 0)
+        checks.whole("rollout_steps", self.rollout_steps, 0, why=" (0: none)")
+
+
+def check_splits(splits) -> None:
+    if not splits or any(s not in SPLITS for s in splits):
+        raise UsageError(f"splits={list(splits)!r}; give one or more of {', '.join(SPLITS)}")
 
 
 @dataclass
@@ -120,6 +141,15 @@ class DynamicsBenchmarkConfig:
     num_workers: int = 0
     max_objects: int = 16
     report_only: bool = False  # only rebuild the tables and plot from the records in `out`
+
+    def __post_init__(self):
+        check_splits(self.splits)
+        if unknown := [m for m in self.only if m not in self.models]:
+            raise UsageError(f"only={unknown}: not on the leaderboard; valid: {', '.join(self.models)}")
+        checks.whole("rollout_steps", self.rollout_steps, 1)
+        for key in ("batch_size", "max_objects"):
+            checks.whole(key, getattr(self, key), 1)
+        checks.whole("num_workers", self.num_workers, 0)
 
 
 ConfigStore.instance().store(name="train_nie_schema", node=TrainNIEConfig)

@@ -25,8 +25,7 @@ from pathlib import Path
 
 import torch
 
-import train_nie.config  # noqa: F401  (registers the schema conf/eval_nie.yaml composes)
-from cli import UsageError, hydra_command
+from cli import checks, hydra_command
 from data.atomic import write_text_atomic
 from data.dataset import TransitionDataset, batch_loader
 from nie_models.keypoints import extract_keypoints, keypoints_from_categories
@@ -34,6 +33,7 @@ from nie_models.nie import nie_loss
 from nie_models.segmenter import Segmenter, load_segmenter, predict_categories
 from sim.catalog import CATEGORIES
 from train_nie import open_loop
+from train_nie.config import EvalNIEConfig  # (registers the schema conf/eval_nie.yaml composes)
 from train_nie.module import NAV_ACTIONS, PUSH_ACTIONS, NIEPretraining
 from train_nie.plots import rollout_plot
 
@@ -134,24 +134,23 @@ def markdown(table: dict, split: str, masks: str = "the simulator's masks") -> s
     return "\n".join(lines) + "\n"
 
 
-def evaluate_splits(cfg: dict) -> None:
+def evaluate_splits(cfg: EvalNIEConfig | dict) -> None:
     """Write ``eval_<split>.md`` and ``.csv`` for each of the config's splits; with a segmenter
     ``eval_<split>_learned_seg.*`` too, and with rollout_steps ``eval_<split>_rollout.*``."""
-    if isinstance(cfg["rollout_steps"], bool) or not isinstance(cfg["rollout_steps"], int) or cfg["rollout_steps"] < 0:
-        raise UsageError(f"rollout_steps={cfg['rollout_steps']!r}; must be an integer >= 0 (0: no open-loop table)")
-    module = load_module(cfg["checkpoint"])
-    segmenter = load_segmenter(cfg["segmenter"])[0] if cfg["segmenter"] else None
-    out = Path(cfg["out"] or Path(cfg["checkpoint"]).parent)
-    for split in cfg["splits"]:
-        ds = TransitionDataset(cfg["data"], split, cfg["max_objects"])
+    cfg = checks.typed(EvalNIEConfig, cfg, "train_nie.eval")  # ranges: checked there
+    module = load_module(cfg.checkpoint)
+    segmenter = load_segmenter(cfg.segmenter)[0] if cfg.segmenter else None
+    out = Path(cfg.out or Path(cfg.checkpoint).parent)
+    for split in cfg.splits:
+        ds = TransitionDataset(cfg.data, split, cfg.max_objects)
         if not len(ds):
-            print(f"{cfg['data']}: no {split} transitions, skipped")
+            print(f"{cfg.data}: no {split} transitions, skipped")
             continue
         runs = [("", None, "the simulator's masks")]
         if segmenter is not None:
-            runs.append(("_learned_seg", segmenter, f"the learned segmenter's masks ({cfg['segmenter']})"))
+            runs.append(("_learned_seg", segmenter, f"the learned segmenter's masks ({cfg.segmenter})"))
         for suffix, seg, masks in runs:
-            table = evaluate(module, ds, cfg["batch_size"], cfg["num_workers"], seg)
+            table = evaluate(module, ds, cfg.batch_size, cfg.num_workers, seg)
             text = markdown(table, split, masks)
             print(text)
             out.mkdir(parents=True, exist_ok=True)
@@ -162,8 +161,8 @@ def evaluate_splits(cfg: dict) -> None:
                 for g in (g for g in table if g != "detection"):
                     row = table[g]
                     w.writerow([g, row["transitions"], row["slots"], *(f"{row[p]:.6f}" for p in PREDICTORS)])
-        if cfg["rollout_steps"]:
-            write_rollout(module, ds, cfg["rollout_steps"], cfg["batch_size"], out, split)
+        if cfg.rollout_steps:
+            write_rollout(module, ds, cfg.rollout_steps, cfg.batch_size, out, split)
 
 
 def write_rollout(module: NIEPretraining, ds: TransitionDataset, steps: int, batch_size: int, out: Path, split: str):
@@ -179,7 +178,7 @@ def write_rollout(module: NIEPretraining, ds: TransitionDataset, steps: int, bat
     rollout_plot(table, out / f"eval_{split}_rollout.png", f"{split}: open-loop keypoint error")
 
 
-main = hydra_command("eval_nie", evaluate_splits)
+main = hydra_command("eval_nie", evaluate_splits, typed=True)
 
 if __name__ == "__main__":
     main()

@@ -12,8 +12,9 @@ from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
+from cli import checks
 from nie_models.segmenter import SegmenterConfig
-from training.trainer import trainer_defaults
+from training.trainer import check_training, trainer_defaults
 
 
 def _trainer_defaults() -> dict[str, Any]:
@@ -43,6 +44,12 @@ class TrainSegConfig:
     resume: bool = True  # continue from out/checkpoints/last.ckpt if it is there
     model: SegmenterConfig = field(default_factory=SegmenterConfig)
     trainer: dict[str, Any] = field(default_factory=_trainer_defaults)
+    force: bool = False  # write `export` over a file that is no segmenter of this dataset
+
+    def __post_init__(self):
+        check_training(self)
+        checks.whole("shuffle_window", self.shuffle_window, 1, why=" (row groups)")
+        checks.number("dice_weight", self.dice_weight, 0)
 
 
 ConfigStore.instance().store(name="train_seg_schema", node=TrainSegConfig)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from cli import UsageError
+from cli import UsageError, checks
 
 
 def trainer_defaults(**extra: Any) -> dict[str, Any]:
@@ -29,6 +29,22 @@ def trainer_defaults(**extra: Any) -> dict[str, Any]:
     } | extra
 
 
+def check_training(cfg) -> None:
+    """The ranges train_nie's and train_seg's configs share (docs/settings.md gives each)."""
+    for key in ("batch_size", "max_epochs", "max_objects"):
+        checks.whole(key, getattr(cfg, key), 1)
+    checks.whole("num_workers", cfg.num_workers, 0)
+    checks.number("lr", cfg.lr, 0, why=" (0 keeps the weights)")
+    checks.number("weight_decay", cfg.weight_decay, 0)
+    checks.seed("seed", cfg.seed)
+    checks.whole("torch_threads", cfg.torch_threads, 0, null=True, why=" (0 or null: torch's default)")
+    for key in ("data", "out"):
+        if not isinstance(getattr(cfg, key), str) or not getattr(cfg, key):
+            raise UsageError(f"{key}={getattr(cfg, key)!r}; give a folder")
+    if not isinstance(cfg.trainer, dict):
+        raise UsageError(f"trainer={cfg.trainer!r}; give lightning.Trainer settings, e.g. trainer.devices=1")
+
+
 @dataclass
 class Fit:
     trainer: Any  # lightning.Trainer
@@ -36,7 +52,7 @@ class Fit:
     metrics_log: Any  # training.resume.MetricsCSV (its path: logs/metrics.csv)
 
 
-def resumable_trainer(run, cfg: dict, monitor: str, mode: str, loggers: tuple = (), **options: Any) -> Fit:
+def resumable_trainer(run, cfg, monitor: str, mode: str, loggers: tuple = (), **options: Any) -> Fit:
     """A ``lightning.Trainer`` for the run folder ``run`` (training.run_folder.RunFolder): checkpoints of
     the best epoch by ``monitor`` (``mode`` min or max) and of the last, every epoch."""
     import lightning as L
@@ -49,13 +65,13 @@ def resumable_trainer(run, cfg: dict, monitor: str, mode: str, loggers: tuple = 
     latest = ModelCheckpoint(run.out / "checkpoints", "last", enable_version_counter=False)
     metrics_log = MetricsCSV(run.out, run.keep_rows)
     trainer = L.Trainer(
-        max_epochs=cfg["max_epochs"],
+        max_epochs=cfg.max_epochs,
         default_root_dir=run.out,
         logger=[metrics_log, *loggers],
         callbacks=[best, latest, LogRowsInCheckpoint(metrics_log)],
         plugins=[AtomicCheckpointIO()],
         **options,
-        **cfg["trainer"],
+        **cfg.trainer,
     )
     return Fit(trainer, best, metrics_log)
 
