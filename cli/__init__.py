@@ -254,6 +254,8 @@ def hydra_command(
         try:
             with contextlib.suppress(Exception):  # (an interpolation that fails is said below, by to_object)
                 note_setting_paths([OmegaConf.to_container(cfg, resolve=True)])
+            if typed:
+                refuse_unknown_keys(cfg)  # a `+key=` the schema lacks would be dropped without a word
             job(OmegaConf.to_object(cfg) if typed else OmegaConf.to_container(cfg, resolve=True))
         except errors as err:
             remove_hydra_output(output_dir)  # a refused command leaves nothing behind
@@ -294,6 +296,20 @@ def hydra_command(
                 os.environ["HYDRA_FULL_ERROR"] = before
 
     return main
+
+
+def refuse_unknown_keys(cfg: DictConfig, prefix: str = "") -> None:
+    """A key that the node's dataclass does not declare (added with ``+key=``) is one line naming the valid ones."""
+    import dataclasses
+
+    schema = OmegaConf.get_type(cfg)
+    names = [f.name for f in dataclasses.fields(schema)] if dataclasses.is_dataclass(schema) else None
+    for key in cfg.keys():
+        if names is not None and key not in names:
+            raise UsageError(f"unknown setting {prefix}{key}; valid settings here: {', '.join(names)}")
+        child = cfg._get_node(key)
+        if isinstance(child, DictConfig) and not child._is_missing() and not child._is_none():
+            refuse_unknown_keys(child, f"{prefix}{key}.")
 
 
 def remove_hydra_output(output_dir: str | os.PathLike) -> None:

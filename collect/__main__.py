@@ -9,8 +9,8 @@ same as ``scenes=kitchens``.
 
 from __future__ import annotations
 
-import collect.config  # noqa: F401  (registers the schema conf/collect.yaml composes)
 from cli import fail, hydra_command
+from collect.config import CollectConfig  # (importing it registers the schema conf/collect.yaml composes)
 
 
 def _rewrite_argv(argv: list[str]) -> list[str]:
@@ -36,14 +36,13 @@ def _rewrite_argv(argv: list[str]) -> list[str]:
     return flags + [a for a in out if a not in flags]
 
 
-def _collect(config: dict) -> None:
-    from collect.config import validate
+def _collect(config: CollectConfig) -> None:
     from collect.run import collect
 
-    collect(validate(config))  # bad settings, another dataset in out, a full disk: all say what to do
+    collect(config)  # bad settings (refused when the config was made), another dataset in out, a full disk
 
 
-main = hydra_command("collect", _collect, rewrite_argv=_rewrite_argv)
+main = hydra_command("collect", _collect, rewrite_argv=_rewrite_argv, typed=True)
 
 if __name__ == "__main__":
     main()

@@ -24,6 +24,7 @@ from omegaconf import OmegaConf
 
 from cli import UsageError
 from cli.args import key_value_only
+from collect.config import CollectConfig, validate
 from collect.run import collect
 from data.readers import load_manifest
 
@@ -32,7 +33,7 @@ CHANGEABLE_PREFIXES = ("world.camera.",)
 STATE_FIELDS = ("rgb", "depth", "segmentation", "intrinsics", "visible_before", "visible_after")  # what is redone
 
 
-def rerender_config(source: str | Path, overrides: list[str]) -> dict:
+def rerender_config(source: str | Path, overrides: list[str]) -> CollectConfig:
     """The source dataset's collect config with ``overrides`` (only those that keep its states)."""
     source = Path(source)
     manifest = load_manifest(source)  # one line saying what is wrong with an unfinished or foreign folder
@@ -45,15 +46,14 @@ def rerender_config(source: str | Path, overrides: list[str]) -> dict:
                 "(scenes, seeds, episodes, physics) is the source's, stored in its rows"
             )
     merged = OmegaConf.merge(OmegaConf.create(config), OmegaConf.from_dotlist(overrides))
-    config = OmegaConf.to_container(merged, resolve=True)
     if not any(o.startswith("world.camera.resolution=") for o in overrides):
-        config["world"]["camera"]["resolution"] = config["resolution"]  # as conf/collect.yaml interpolates it
+        merged.world.camera.resolution = merged.resolution  # as conf/collect.yaml interpolates it
     if not any(o.startswith("out=") for o in overrides):
-        config["out"] = str(source.parent / f"{source.name}_rerendered_{config['resolution']}")
-    if Path(config["out"]).resolve() == source.resolve():
-        raise UsageError(f"out={config['out']} is the source itself; name another folder")
-    config["rerender_from"] = str(source)
-    return config
+        merged.out = str(source.parent / f"{source.name}_rerendered_{merged.resolution}")
+    if Path(merged.out).resolve() == source.resolve():
+        raise UsageError(f"out={merged.out} is the source itself; name another folder")
+    merged.rerender_from = str(source)
+    return validate(merged)
 
 
 USAGE = "python -m collect.rerender src=DATASET [out=DST] [resolution=N] [world.camera.renderer=egl]"

@@ -25,7 +25,7 @@ from tqdm import tqdm
 from cli import UsageError, code_version
 from cli.platform_info import platform_info
 from collect import stats as stats_lib
-from collect.config import validate
+from collect.config import CollectConfig, validate
 from collect.plan import data_config, fingerprint, make_plan, select_shards
 from collect.shard import collect_shard, lock_path, shard_is_complete, shard_paths, sidecar_path
 from data.atomic import remove_stale_temporaries, try_lock, write_json_atomic
@@ -44,19 +44,20 @@ class OutputError(UsageError):
     """Writing the dataset failed (a full disk, no permission); nothing partial is left."""
 
 
-def _check_or_write_plan(out: Path, config: dict, fp: str) -> None:
+def _check_or_write_plan(out: Path, config: CollectConfig, fp: str) -> None:
     plan_file = out / PLAN_FILE
     if plan_file.exists():
         existing = json.loads(plan_file.read_text())
         if existing["fingerprint"] != fp:
-            old, new = existing["config"], data_config(config)
+            old, new = existing["config"], data_config(config.as_dict())
             diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise ConfigMismatch(
                 f"{out} holds a dataset collected with a different config (differs in: {', '.join(diff)}); "
                 f"use another out=DIR, or delete {out} to start over"
             )
         return
-    write_json_atomic(plan_file, {"fingerprint": fp, "schema_version": SCHEMA_VERSION, "config": data_config(config)})
+    plan = {"fingerprint": fp, "schema_version": SCHEMA_VERSION, "config": data_config(config.as_dict())}
+    write_json_atomic(plan_file, plan)
 
 
 _counter = None
@@ -77,7 +78,7 @@ def _work(args):
     return _claim(job, config, Path(out), fp, wait, on_step=_tick)
 
 
-def _claim(job, config: dict, out: Path, fp: str, wait: bool, on_step) -> tuple[int, str, int]:
+def _claim(job, config: CollectConfig, out: Path, fp: str, wait: bool, on_step) -> tuple[int, str, int]:
     """Collect a shard under its lock; returns (index, "collected" | "done" | "busy", rows).
 
     "busy": another collector holds it (only when not ``wait``); "done": another
@@ -86,22 +87,20 @@ def _claim(job, config: dict, out: Path, fp: str, wait: bool, on_step) -> tuple[
     with try_lock(lock_path(out, job), wait) as held:
         if not held:
             return job.index, "busy", 0
-        if shard_is_complete(out, job, config["format"], fp):
+        if shard_is_complete(out, job, config.format, fp):
             return job.index, "done", 0
         return job.index, "collected", collect_shard(job, config, out, fp, on_step=on_step)["rows"]
 
 
-def collect(config: dict) -> Path:
-    """Collect the dataset described by a resolved config dict; returns its directory.
+def collect(config: CollectConfig | dict) -> Path:
+    """Collect the dataset a config describes (its dataclass, or a plain dict: a test's); returns its directory.
 
-    Raises ValueError (with one line to show) for a bad config, another config
+    Raises a UsageError (one line to show) for a bad config, another config
     in ``out``, or a failure to write (OutputError); nothing partial is left.
     """
-    validate(config)
-    out = Path(config["out"])
-    plan = make_plan(
-        config["scenes"], config["split"], config["episodes_per_scene"], config["episodes_per_shard"], config["seed"]
-    )
+    config = validate(config)
+    out = Path(config.out)
+    plan = make_plan(config.scenes, config.split, config.episodes_per_scene, config.episodes_per_shard, config.seed)
     finished_before = {j.index for j in plan if sidecar_path(out, j).exists()}
     try:
         _collect(out, config, plan)
@@ -114,28 +113,28 @@ def collect(config: dict) -> Path:
     return out
 
 
-def _collect(out: Path, config: dict, plan) -> None:
-    todo_range = select_shards(plan, config["shards"])
-    fp = fingerprint(config)
+def _collect(out: Path, config: CollectConfig, plan) -> None:
+    todo_range = select_shards(plan, config.shards)
+    fp = fingerprint(config.as_dict())
     out.mkdir(parents=True, exist_ok=True)
     _check_or_write_plan(out, config, fp)
     removed = _remove_partial(out)
     if removed:
         print(f"removed {len(removed)} partial files from an interrupted run")
-    todo = [j for j in todo_range if not shard_is_complete(out, j, config["format"], fp)]
+    todo = [j for j in todo_range if not shard_is_complete(out, j, config.format, fp)]
     skipped = len(todo_range) - len(todo)
-    steps = config["steps_per_episode"]
+    steps = config.steps_per_episode
     total = sum(len(j.episodes) for j in todo) * steps
     print(
         f"{out}: {len(plan)} shards in the plan, {len(todo_range)} selected, {skipped} already finished, "
-        f"{len(todo)} to collect ({total} transitions) with {config['workers']} worker(s)"
+        f"{len(todo)} to collect ({total} transitions) with {config.workers} worker(s)"
     )
     interactive = sys.stderr.isatty()  # in logs, a line every 10 s rather than a redraw every 0.1 s
     bar = tqdm(
         total=total,
         unit="tr",
         desc="collect",
-        disable=not config["progress"] or total == 0,
+        disable=not config.progress or total == 0,
         smoothing=0.1,
         mininterval=0.1 if interactive else 10.0,
     )
@@ -148,7 +147,7 @@ def _collect(out: Path, config: dict, plan) -> None:
     finally:
         bar.close()
     _remove_partial(out)  # e.g. of a collector killed beside this one
-    if all(shard_is_complete(out, j, config["format"], fp, check_hash=False) for j in plan):
+    if all(shard_is_complete(out, j, config.format, fp, check_hash=False) for j in plan):
         finalize(out, config, plan, fp)
         print(f"{out}: complete; see {out / 'README.md'}")
     else:
@@ -159,7 +158,7 @@ def _collect(out: Path, config: dict, plan) -> None:
 def _run(todo, config, out, fp, bar, wait: bool) -> list:
     """Claim and collect each shard, logging a line per shard; returns the busy ones."""
     by_index = {j.index: j for j in todo}
-    if config["workers"] <= 1 or len(todo) <= 1:
+    if config.workers <= 1 or len(todo) <= 1:
         results = (_claim(j, config, out, fp, wait, on_step=lambda: bar.update(1)) for j in todo)
     else:
         results = _pool_results(todo, config, out, fp, bar, wait)
@@ -181,7 +180,7 @@ def _pool_results(todo, config, out, fp, bar, wait: bool):
     ctx = mp.get_context("fork")
     counter = ctx.Value("q", 0)
     start = bar.n
-    workers = min(config["workers"], len(todo))
+    workers = min(config.workers, len(todo))
     # Leaving the block (an error in a worker included) terminates and joins the workers.
     with ctx.Pool(workers, initializer=_init_worker, initargs=(counter,), maxtasksperchild=None) as pool:
         pending = pool.imap_unordered(_work, [(j, config, str(out), fp, wait) for j in todo])
@@ -204,11 +203,11 @@ def _remove_partial(out: Path) -> list[Path]:
     return remove_stale_temporaries(out)
 
 
-def _write_error(err: OSError, out: Path, config: dict, plan, finished_before: set[int]) -> str:
+def _write_error(err: OSError, out: Path, config: CollectConfig, plan, finished_before: set[int]) -> str:
     """One line: what failed, how much got written, what to do."""
     finished = [j for j in plan if sidecar_path(out, j).exists()]
     new = [j for j in finished if j.index not in finished_before]
-    size = sum(p.stat().st_size for j in new for p in shard_paths(out, j, config["format"]).values() if p.exists())
+    size = sum(p.stat().st_size for j in new for p in shard_paths(out, j, config.format).values() if p.exists())
     amount = f"{size / 1e6:.1f} MB" if size >= 1e5 else f"{size / 1e3:.0f} kB"
     written = (
         f"this run wrote {len(new)} shard{'' if len(new) == 1 else 's'} ({amount}); "
@@ -220,7 +219,7 @@ def _write_error(err: OSError, out: Path, config: dict, plan, finished_before: s
     return f"could not write {err.filename or out} ({reason}): {written}; rerun once that is fixed"
 
 
-def finalize(out: Path, config: dict, plan, fp: str) -> dict:
+def finalize(out: Path, config: CollectConfig, plan, fp: str) -> dict:
     """Write manifest.json, stats.json and README.md from the shards' sidecars."""
     sidecars = [json.loads(sidecar_path(out, j).read_text()) for j in plan]
     stats = stats_lib.merge([s["stats"] for s in sidecars])
@@ -231,8 +230,8 @@ def finalize(out: Path, config: dict, plan, fp: str) -> dict:
         "code_version": code_version(),
         "python": platform.python_version(),
         "platform": platform_info(),  # the shards' bytes depend on the renderer's and physics' platform
-        "config": config,
-        "seed": config["seed"],
+        "config": config.as_dict(),
+        "seed": config.seed,
         "rows": sum(s["rows"] for s in sidecars),
         "splits": _split_counts(sidecars, config),
         "shards": [{k: s[k] for k in ("index", "rows", "episodes", "files")} for s in sidecars],
@@ -247,7 +246,7 @@ def _split_counts(sidecars, config) -> dict:
     from sim.scenes import split_of
 
     counts: dict[str, dict] = {}
-    steps = config["steps_per_episode"]
+    steps = config.steps_per_episode
     for s in sidecars:
         for e in s["episodes"]:
             c = counts.setdefault(split_of(e["scene"]), {"episodes": 0, "rows": 0, "scenes": set()})

@@ -11,12 +11,14 @@ never collect the same shard at once.
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 
 from cli import UsageError
-from collect.episode import EpisodeConfig, PolicyConfig, run_episode
+from collect.episode import EpisodeConfig, run_episode
 from collect.plan import ShardJob
 from collect.replay import rerender_shard
 from collect.stats import ShardStats
@@ -24,7 +26,6 @@ from data.atomic import atomic_path, sha256_of, write_json_atomic
 from data.formats import FORMATS
 from data.mcap_io import McapShardWriter
 from data.parquet_io import ParquetShardWriter
-from sim.config import world_config_from
 from sim.world import World
 
 _WORLDS: dict[str, World] = {}  # one simulator per process, reused across shards
@@ -51,23 +52,22 @@ def lock_path(out: Path, job: ShardJob) -> Path:
     return out / "shards" / f".{job.name}.lock"
 
 
-def episode_config(config: dict) -> EpisodeConfig:
-    ep = dict(config["episode"])
-    return EpisodeConfig(policy=PolicyConfig(**ep.pop("policy")), **ep)
+def episode_config(config) -> EpisodeConfig:
+    return config.episode
 
 
-def _world(config: dict) -> World:
-    key = repr(config["world"])
+def _world(config) -> World:
+    key = repr(asdict(config.world))
     if key not in _WORLDS:
-        _WORLDS[key] = World(world_config_from(config["world"]))
+        _WORLDS[key] = World(copy.deepcopy(config.world))
     return _WORLDS[key]
 
 
-def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_step: Callable[[], None] = lambda: None):
+def collect_shard(job: ShardJob, config, out: Path, fingerprint: str, on_step: Callable[[], None] = lambda: None):
     """Run the shard's episodes and write its files; returns its sidecar dict."""
     world = _world(config)
     ep_config = episode_config(config)
-    paths = shard_paths(out, job, config["format"])
+    paths = shard_paths(out, job, config.format)
     meta = {"shard": job.index, "fingerprint": fingerprint}
     stats = ShardStats()
     with contextlib.ExitStack() as stack:
@@ -106,13 +106,13 @@ def collect_shard(job: ShardJob, config: dict, out: Path, fingerprint: str, on_s
     return sidecar
 
 
-def _records(world: World, job: ShardJob, config: dict, ep_config: EpisodeConfig):
+def _records(world: World, job: ShardJob, config, ep_config: EpisodeConfig):
     """The shard's transition records: simulated, or re-rendered from a source dataset's rows."""
-    if config["rerender_from"]:
-        yield from rerender_shard(world, Path(config["rerender_from"]), job.name)
+    if config.rerender_from:
+        yield from rerender_shard(world, Path(config.rerender_from), job.name)
         return
     for ep in job.episodes:
-        yield from run_episode(world, ep.scene, ep.episode, ep.seed, ep_config, config["steps_per_episode"])
+        yield from run_episode(world, ep.scene, ep.episode, ep.seed, ep_config, config.steps_per_episode)
 
 
 def shard_is_complete(out: Path, job: ShardJob, fmt: str, fingerprint: str, check_hash: bool = True) -> bool:

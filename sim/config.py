@@ -35,11 +35,10 @@ class CameraConfig:
     def check(self) -> None:
         """This group's ranges (``validate`` checks them again, after any change in place); the resolution is
         checked by ``validate`` and by the command whose ``resolution`` it follows, in that command's words."""
-        checks.number("camera.fov_deg", self.fov_deg, 0, 180, True, True, why=" degrees (the paper: 90)")
-        checks.number("camera.height_m", self.height_m, 0, low_open=True)
-        checks.number("camera.near_m", self.near_m, 0, low_open=True)
-        checks.number("camera.far_m", self.far_m, 0, low_open=True)
-        checks.choice("camera.renderer", self.renderer, RENDERERS)
+        checks.number("world.camera.fov_deg", self.fov_deg, 0, 180, True, True, why=" degrees (the paper: 90)")
+        checks.number("world.camera.height_m", self.height_m, 0, low_open=True)
+        checks.number("world.camera.near_m", self.near_m, 0, low_open=True)
+        checks.number("world.camera.far_m", self.far_m, 0, low_open=True)
 
 
 @dataclass
@@ -52,9 +51,9 @@ class AgentConfig:
         self.check()
 
     def check(self) -> None:
-        checks.number("agent.radius_m", self.radius_m, 0, low_open=True)
-        checks.number("agent.height_m", self.height_m, 0, low_open=True)
-        checks.number("agent.start_horizon_deg", self.start_horizon_deg, -90, 90)
+        checks.number("world.agent.radius_m", self.radius_m, 0, low_open=True)
+        checks.number("world.agent.height_m", self.height_m, 0, low_open=True)
+        checks.number("world.agent.start_horizon_deg", self.start_horizon_deg, -90, 90)
 
 
 @dataclass
@@ -76,20 +75,19 @@ class ActionConfig:
         self.check()
 
     def check(self) -> None:
-        checks.number("actions.move_m", self.move_m, 0, low_open=True)
-        checks.number("actions.look_deg", self.look_deg, 0, 90, low_open=True)
-        checks.number("actions.horizon_min_deg", self.horizon_min_deg, -90, 90)
-        checks.number("actions.horizon_max_deg", self.horizon_max_deg, -90, 90)
+        checks.number("world.actions.move_m", self.move_m, 0, low_open=True)
+        checks.number("world.actions.look_deg", self.look_deg, 0, 90, low_open=True)
+        checks.number("world.actions.horizon_min_deg", self.horizon_min_deg, -90, 90)
+        checks.number("world.actions.horizon_max_deg", self.horizon_max_deg, -90, 90)
         if self.horizon_min_deg > self.horizon_max_deg:
             raise UsageError(
-                f"actions.horizon_min_deg={self.horizon_min_deg} is above actions.horizon_max_deg="
+                f"world.actions.horizon_min_deg={self.horizon_min_deg} is above world.actions.horizon_max_deg="
                 f"{self.horizon_max_deg}; need min <= max"
             )
-        checks.number("actions.reach_m", self.reach_m, 0, low_open=True)
-        checks.whole("actions.min_visible_pixels", self.min_visible_pixels, 1)
-        checks.choice("actions.push_mode", self.push_mode, PUSH_MODES)
-        checks.number("actions.push_force_n", self.push_force_n, 0, low_open=True)
-        checks.number("actions.push_duration_s", self.push_duration_s, 0, low_open=True)
+        checks.number("world.actions.reach_m", self.reach_m, 0, low_open=True)
+        checks.whole("world.actions.min_visible_pixels", self.min_visible_pixels, 1)
+        checks.number("world.actions.push_force_n", self.push_force_n, 0, low_open=True)
+        checks.number("world.actions.push_duration_s", self.push_duration_s, 0, low_open=True)
 
 
 @dataclass
@@ -109,12 +107,12 @@ class PhysicsConfig:
         self.check()
 
     def check(self) -> None:
-        checks.number("physics.timestep_s", self.timestep_s, 0, 0.1, low_open=True, why=" seconds (60 Hz: 0.0167)")
-        checks.whole("physics.solver_iterations", self.solver_iterations, 1)
-        checks.number("physics.settle_max_s", self.settle_max_s, 0, low_open=True)
-        checks.whole("physics.settle_check_every", self.settle_check_every, 1)
+        checks.number("world.physics.timestep_s", self.timestep_s, 0, 0.1, low_open=True, why=" s (60 Hz: 0.0167)")
+        checks.whole("world.physics.solver_iterations", self.solver_iterations, 1)
+        checks.number("world.physics.settle_max_s", self.settle_max_s, 0, low_open=True)
+        checks.whole("world.physics.settle_check_every", self.settle_check_every, 1)
         for key in ("rest_linear_mps", "rest_angular_rps", "escape_margin_m", "floor_sink_m", "penetration_m"):
-            checks.number(f"physics.{key}", getattr(self, key), 0)
+            checks.number(f"world.physics.{key}", getattr(self, key), 0)
 
 
 @dataclass
@@ -133,30 +131,37 @@ class WorldConfig:
         for group in (self.camera, self.agent, self.actions, self.physics):
             if hasattr(group, "check"):  # (a dict here is an unconverted node: world_config_from converts it)
                 group.check()
-        checks.number("grid_m", self.grid_m, 0, low_open=True)
+        checks.number("world.grid_m", self.grid_m, 0, low_open=True)
         if self.camera.renderer not in RENDERERS:
-            raise UsageError(f"camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
+            raise UsageError(f"world.camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
         if self.actions.push_mode not in PUSH_MODES:
-            raise UsageError(f"actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}")
+            raise UsageError(
+                f"world.actions.push_mode={self.actions.push_mode!r}; valid choices: {', '.join(PUSH_MODES)}"
+            )
         if resolution and not MIN_RESOLUTION <= self.camera.resolution <= MAX_RESOLUTION:
             raise UsageError(
-                f"camera.resolution={self.camera.resolution}; must be {MIN_RESOLUTION} to {MAX_RESOLUTION} pixels "
+                f"world.camera.resolution={self.camera.resolution}; must be {MIN_RESOLUTION} to {MAX_RESOLUTION} "
+                "pixels "
                 "(beyond that a frame buffer, a shard's rows and a rollout's images outgrow this machine's memory)"
             )
         if not 0 < self.camera.fov_deg < 180:
-            raise UsageError(f"camera.fov_deg={self.camera.fov_deg}; must be in (0, 180) degrees (the paper: 90)")
+            raise UsageError(f"world.camera.fov_deg={self.camera.fov_deg}; must be in (0, 180) degrees (the paper: 90)")
         if not 0 < self.camera.near_m < self.camera.far_m:
-            raise UsageError(f"camera.near_m={self.camera.near_m}, far_m={self.camera.far_m}; need 0 < near_m < far_m")
+            raise UsageError(
+                f"world.camera.near_m={self.camera.near_m}, far_m={self.camera.far_m}; need 0 < near_m < far_m"
+            )
         if abs(self.actions.move_m - self.grid_m) > 1e-9:
             raise UsageError(
-                f"actions.move_m={self.actions.move_m} must equal grid_m={self.grid_m} so the agent stays on grid cells"
+                f"world.actions.move_m={self.actions.move_m} must equal world.grid_m={self.grid_m} so the agent stays "
+                "on grid cells"
             )
         if not self.actions.horizon_min_deg <= self.agent.start_horizon_deg <= self.actions.horizon_max_deg:
             raise UsageError(
-                "agent.start_horizon_deg must lie within [actions.horizon_min_deg, actions.horizon_max_deg]"
+                "world.agent.start_horizon_deg must lie within [world.actions.horizon_min_deg, "
+                "world.actions.horizon_max_deg]"
             )
         if self.agent.radius_m <= 0 or self.agent.radius_m >= 2 * self.grid_m:
-            raise UsageError(f"agent.radius_m={self.agent.radius_m} must be in (0, {2 * self.grid_m})")
+            raise UsageError(f"world.agent.radius_m={self.agent.radius_m} must be in (0, {2 * self.grid_m})")
         return self
 
 

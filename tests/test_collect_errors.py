@@ -1,5 +1,6 @@
 """Bad settings and failed writes: one line on stderr, exit status 2, nothing left behind."""
 
+import dataclasses
 import errno
 import sys
 import time
@@ -105,7 +106,7 @@ def test_a_corrected_typo_collects_into_the_same_directory(tmp_path):
     out = tmp_path / "ds"
     with pytest.raises(ValueError, match="format='jpeg'"):
         collect_config(["scenes=kitchen_02", *TINY, f"out={out}", "format=jpeg"])
-    config = collect_config(["scenes=kitchen_02", *TINY, f"out={out}"])
+    config = dataclasses.asdict(collect_config(["scenes=kitchen_02", *TINY, f"out={out}"]))
     config["format"] = "jpeg"  # collect() validates a hand-made dict too
     with pytest.raises(ValueError, match="format='jpeg'"):
         collect(config)
