@@ -166,7 +166,7 @@ def prepare(work: Path) -> None:
             episodes = [generate_objplace(world, "kitchen_03", 2000 + i, i, GenerationConfig()) for i in range(2)]
         episodes = [e for e in episodes if e]
         write(work / "eps", "train", episodes, {})
-        write(work / "eps", "test", episodes, {})
+        write(work / "eps", "test", episodes, {"split": "test"})
     if not (work / "trained" / "policy.pt").exists():
         args = ["episodes=eps/train.jsonl", "task=objplace", f"resolution={RES}", "vector=sync", "num_envs=2"]
         args += ["ppo.rollout=10", "total_steps=20", "progress=false", "out=trained"]

@@ -25,8 +25,16 @@ FORMAT = "pushnav-policy-1"
 FILES = ("policy.pt", "checkpoint.pt")  # what rl.eval looks for in a run, in this order
 
 
-def save(path: Path, policy: ActorCritic, config, training: dict | None = None, wall: dict | None = None) -> None:
-    """``config``: the run's TrainConfig (kept as its plain dict, so that any later code reads it) or dict."""
+def save(
+    path: Path,
+    policy: ActorCritic,
+    config,
+    training: dict | None = None,
+    wall: dict | None = None,
+    reached: dict | None = None,
+) -> None:
+    """``config``: the run's TrainConfig (kept as its plain dict, so that any later code reads it) or dict.
+    ``reached``: the update and env steps of the weights (policy.pt's; a checkpoint's are in ``training``)."""
     from dataclasses import asdict, is_dataclass
 
     from data.atomic import atomic_path
@@ -38,6 +46,8 @@ def save(path: Path, policy: ActorCritic, config, training: dict | None = None, 
         blob["training"] = training
     if wall is not None:
         blob["wall"] = wall
+    if reached is not None:
+        blob["reached"] = reached
     with atomic_path(path) as tmp:
         torch.save(blob, tmp)
 
@@ -59,9 +69,21 @@ def load(path: Path) -> dict:
 def load_policy(path: Path, device: torch.device | str = "cpu") -> tuple[ActorCritic, dict]:
     """The policy a file holds, in eval mode on ``device``, and its run's config."""
     blob = load(path)
+    return policy_of(blob, device), blob["config"]
+
+
+def policy_of(blob: dict, device: torch.device | str = "cpu") -> ActorCritic:
+    """The policy of a loaded policy file, in eval mode on ``device``."""
     policy = ActorCritic(PolicyConfig(**blob["policy_config"]))
     policy.load_state_dict(blob["policy"])
-    return policy.to(device).eval(), blob["config"]
+    return policy.to(device).eval()
+
+
+def reached(blob: dict) -> dict:
+    """The update and env steps a policy file's weights were kept at (None where the file does not say:
+    a policy.pt from before rl.train recorded them)."""
+    held = blob.get("reached") or blob.get("training") or {}
+    return {"update": held.get("update"), "global_step": held.get("global_step")}
 
 
 def policy_file(run: Path, rung: int | None = None) -> Path:

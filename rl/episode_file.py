@@ -26,8 +26,9 @@ def write(out: Path, split: str, episodes: list[EpisodeSpec], meta: dict) -> Pat
     return path
 
 
-def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec]:
-    """Episodes from a ``<split>.jsonl``, checking the version in its ``.json``."""
+def load_episodes(path: str | Path, task: str | None = None, check_targets: bool = True) -> list[EpisodeSpec]:
+    """Episodes from a ``<split>.jsonl``, checking the version in its ``.json``, every line, that ids are
+    unique and (``check_targets``) that every target can be reached on its scene's static grid."""
     path = Path(path)
     meta_path = path.with_suffix(".json")
     if not path.exists() or not meta_path.exists():
@@ -51,7 +52,59 @@ def load_episodes(path: str | Path, task: str | None = None) -> list[EpisodeSpec
                 raise UsageError(f"{path}:{number}: an episode of task {episodes[-1].task}, not {task}")
     if not episodes:
         raise UsageError(f"{path}: holds no episodes; make them with `python -m rl.episodes`")
+    seen: dict[str, int] = {}
+    for number, episode in enumerate(episodes, 1):
+        if episode.episode_id in seen:
+            raise UsageError(
+                f"{path}:{number}: episode id {episode.episode_id!r} again (first on line {seen[episode.episode_id]}): "
+                "ids name the videos and the records' episodes, so each must be one episode's; regenerate the file"
+            )
+        seen[episode.episode_id] = number
+    if check_targets:
+        unreachable_targets(episodes, path)
     return episodes
+
+
+def split_of(path: str | Path, episodes: list[EpisodeSpec]) -> str:
+    """The split an episode file holds: its ``.json``'s, else its episodes' own (``mixed`` if they differ)."""
+    meta_path = Path(path).with_suffix(".json")
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    if meta.get("split"):
+        return meta["split"]
+    splits = {e.split for e in episodes}
+    return splits.pop() if len(splits) == 1 else "mixed"
+
+
+def unreachable_targets(episodes: list[EpisodeSpec], path, world: dict | None = None) -> None:
+    """Refuse a file with an episode whose target no path reaches on the scene's static grid (inside a
+    wall or furniture, or outside the room): every metric of it would be infinite. ``world``: the world
+    settings the grid depends on (the agent's size, the cell), the defaults if None."""
+    import math
+
+    from sim.config import world_config_from
+    from sim.navgrid import NavGrid
+    from sim.scenes import scene_spec
+    from sim.world import _static_free
+
+    config = world_config_from(world or {})
+    grids: dict[str, NavGrid] = {}
+    for number, e in enumerate(episodes, 1):
+        if e.scene not in grids:
+            grids[e.scene] = NavGrid(_static_free(scene_spec(e.scene), config), config.grid_m)
+        grid = grids[e.scene]
+        if e.task == "obsnav":
+            start = (e.agent[0], e.agent[1])
+        else:
+            _, _, x, y, _ = e.objects[e.target_object]
+            cell = grid.nearest_free_cell(x, y)
+            start = grid.center(*cell) if cell is not None else (x, y)
+        if not math.isfinite(grid.geodesic(start, tuple(e.target))):
+            what = "the agent's start" if e.task == "obsnav" else "the object"
+            raise UsageError(
+                f"{path}:{number}: episode {e.episode_id}'s target {tuple(e.target)} cannot be reached from "
+                f"{what} in {e.scene} (inside a wall or furniture, or outside the room): its distances would be "
+                "infinite; regenerate the file or drop that episode"
+            )
 
 
 FIELDS = [f.name for f in fields(EpisodeSpec)]

@@ -250,6 +250,8 @@ def _episodes_job(c: EpisodesConfig) -> None:
     check_seed(c.seed)
     out = Path(c.out)
     check_writable(out)  # before any work: generating for an hour and then failing to write loses it
+    settings = {"task": task, "split": split, "scenes": c.scenes, "seed": c.seed, "count": count}
+    check_replaceable(out, split, settings | {"generation": asdict(c.generation)}, c.force)
     with own_folder(out):
         episodes, skipped = generate(
             task,
@@ -267,6 +269,24 @@ def _episodes_job(c: EpisodesConfig) -> None:
         path = write(out, split, episodes, meta | {"generation": asdict(c.generation)})
         progress_path(out, split).unlink(missing_ok=True)
     print(f"wrote {len(episodes)} {task} {split} episodes to {path} ({skipped} seeds gave none)")
+
+
+def check_replaceable(out: Path, split: str, settings: dict, force: bool) -> None:
+    """Refuse to replace ``<split>.jsonl`` made with other settings (another count, seed, scenes or
+    generation) unless ``force``: the same settings make the same file again."""
+    meta_path = out / f"{split}.json"
+    if force or not meta_path.exists():
+        return
+    try:
+        held = json.loads(meta_path.read_text())
+    except (OSError, ValueError):
+        return  # not one rl.episodes wrote whole: replaced
+    differ = [f"{k}={held[k]!r} there, {v!r} here" for k, v in settings.items() if k in held and held[k] != v]
+    if differ:
+        raise UsageError(
+            f"{out / (split + '.jsonl')} holds episodes made with other settings ({'; '.join(differ[:3])}): give "
+            "another out=, the settings it was made with, or force=true to replace it"
+        )
 
 
 def check_writable(out: Path) -> None:

@@ -13,6 +13,7 @@ a top-down map with its trajectory, the target and the objects.
 
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing
 from collections.abc import Iterable
@@ -27,11 +28,11 @@ import torch
 
 from cli import MissingInput, UsageError, fail, hydra_command
 from cli.platform_info import platform_info
-from data.atomic import atomic_path, own_folder, write_json_atomic
+from data.atomic import atomic_path, own_folder, sha256_of, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
-from rl import checkpoint
-from rl.config import EvalConfig, as_eval_config, check_seed, device_from
+from rl import checkpoint, episode_file
+from rl.config import RANDOM, EvalConfig, as_eval_config, device_from
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
 from rl.metrics import EPISODE_METRICS
@@ -287,16 +288,9 @@ def check_config(cfg: EvalConfig | dict) -> None:
     run = cfg.run
     if not run:
         raise UsageError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
-    if cfg.torch_threads is not None and cfg.torch_threads < 1:
-        raise UsageError(f"torch_threads={cfg.torch_threads!r}; must be an integer >= 1, or null")
-    for key in ("count", "batch"):
-        if getattr(cfg, key) < 1:
-            raise UsageError(f"{key}={getattr(cfg, key)!r}; must be an integer >= 1 (episodes)")
-    if cfg.workers < 1:
-        raise UsageError(f"workers={cfg.workers!r}; must be an integer >= 1 (processes)")
+    # every range was checked when the config was made (EvalConfig.__post_init__)
     if cfg.workers > 1 and cfg.device != "cpu":
         raise UsageError(f"workers={cfg.workers} is for device=cpu; on {cfg.device} one process batches the episodes")
-    check_seed(cfg.seed)
     if cfg.segmentation not in MODES:
         raise UsageError(f"segmentation={cfg.segmentation!r}; valid: {', '.join(MODES)}")
     if cfg.segmentation == "learned" and not Path(cfg.segmenter).exists():
@@ -307,15 +301,63 @@ def check_config(cfg: EvalConfig | dict) -> None:
         raise MissingInput(f"run={run}: no {' or '.join(checkpoint.FILES)} there; valid runs: {valid}")
 
 
-def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> tuple[ActorCritic | RandomPolicy, str, Path, dict]:
-    """(policy, task, the run folder to write into, the world it was trained in)."""
+@dataclass
+class Evaluated:
+    """What is evaluated: the policy, its task, the folder its results go to, its world, and what it is."""
+
+    policy: ActorCritic | RandomPolicy
+    task: str
+    folder: Path
+    world: dict
+    # the policy file (policy.pt, checkpoint.pt, rungs/step<N>.pt) or "random", and the update and env
+    # steps its weights were kept at: what the results say they are of
+    about: dict = field(default_factory=dict)
+
+
+def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> Evaluated:
     if cfg.run == "random":
         task = cfg.task.name
         policy = RandomPolicy(task, cfg.resolution, device)
-        return policy, task, Path(cfg.out or f"runs/rl/{task}-random"), {}
+        folder = Path(cfg.out or f"runs/rl/{task}-random")
+        return Evaluated(policy, task, folder, {}, {"policy": RANDOM, "update": None, "global_step": None})
     run = Path(cfg.run)
-    policy, train_cfg = checkpoint.load_policy(checkpoint.policy_file(run, cfg.rung), device)
-    return policy, train_cfg["task"]["name"], run, train_cfg["world"]
+    path = checkpoint.policy_file(run, cfg.rung)
+    blob = checkpoint.load(path)
+    train_cfg = blob["config"]
+    about = {"policy": str(path.relative_to(run))} | checkpoint.reached(blob)
+    return Evaluated(checkpoint.policy_of(blob, device), train_cfg["task"]["name"], run, train_cfg["world"], about)
+
+
+# what an eval file must hold with the same values for another evaluation to replace it (without force):
+# the same kind of policy on the same episodes, in the same way (the weights may have trained on since)
+SAME_EVALUATION = ("kind", "split", "episodes_sha256", "episodes_file", "count", "max_episode_steps", "greedy")
+SAME_EVALUATION += ("seed", "segmentation", "segmenter", "rung")
+
+
+def check_replaceable(path: Path, result: dict, force: bool) -> None:
+    """Refuse to write over an eval file made by another kind of policy or with other settings: a random
+    policy's over a trained run's, another count, seed or step limit (``force`` writes anyway). Files from
+    before these fields were kept are compared on those they hold."""
+    if force or not path.exists():
+        return
+    try:
+        held = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return  # unreadable: not a result anyone can use; replaced
+    held.setdefault("kind", "trained" if held.get("policy", "") != RANDOM else RANDOM)
+    differ = [
+        f"{k}={held[k]!r} there, {result.get(k)!r} here"
+        for k in SAME_EVALUATION
+        if k in held
+        and k in result
+        and held[k] != result[k]
+        and not (k == "episodes_file" and "episodes_sha256" in held)
+    ]
+    if differ:
+        raise UsageError(
+            f"{path} holds another evaluation ({'; '.join(differ[:3])}): give the settings it was made with, "
+            "evaluate into another folder, or force=true to replace it"
+        )
 
 
 def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
@@ -325,34 +367,72 @@ def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
     if cfg.torch_threads:
         torch.set_num_threads(cfg.torch_threads)
     device = device_from(cfg.device)
-    policy, task, run, world = policy_to_evaluate(cfg, device)
+    target = policy_to_evaluate(cfg, device)
+    policy, task, run, world = target.policy, target.task, target.folder, target.world
     path = cfg.episodes or f"episodes/{task}/{cfg.split}.jsonl"
     episodes = load_episodes(path, task)
+    held = episode_file.split_of(path, episodes)
+    if held != cfg.split:
+        raise UsageError(
+            f"episodes={path} holds {held} episodes, not {cfg.split}: say split={held} (its results are "
+            f"eval_{held}.json), or give the {cfg.split} split's file"
+        )
+    if cfg.run == "random" and any((run / f).exists() for f in checkpoint.FILES) and not cfg.force:
+        raise UsageError(
+            f"out={run} holds a trained run ({' or '.join(checkpoint.FILES)}): the random policy's results would "
+            "replace its own; give another out=, or force=true"
+        )
     world = world | {"camera": world.get("camera", {}) | {"resolution": policy.config.resolution}}
     learned = cfg.segmentation == "learned"
     job = EvalJob(policy, task, episodes, world, cfg.max_episode_steps, cfg.batch, cfg.videos, None, cfg.greedy)
     job.seed, job.segmenter = cfg.seed, cfg.segmenter if learned else None
     # a world setting the env refuses is refused here, before anything is written
     InteractiveNavEnv(task, episodes, world, cfg.max_episode_steps, shuffle=False, **zoo.needs(policy.config)).close()
+    about = target.about | {"kind": RANDOM if cfg.run == "random" else "trained", "episodes_sha256": sha256_of(path)}
+    out = run / result_name(cfg, about)
+    check_replaceable(out, _identity(cfg, path, about), cfg.force)  # before a minute of evaluation
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
     # one evaluation writing into a folder at a time (its own lock: a run still training may be tested)
     with own_folder(run, "run" if cfg.run != "random" else "out", lock=".eval.lock", clean=False):
-        return _evaluate_into(cfg, job, run, path)
+        check_replaceable(out, _identity(cfg, path, about), cfg.force)  # (another may have written meanwhile)
+        return _evaluate_into(cfg, job, run, path, out, about)
 
 
-def _evaluate_into(cfg: EvalConfig, job: EvalJob, run: Path, path) -> tuple[dict, Path]:
+def result_name(cfg: EvalConfig, about: dict) -> str:
+    """``eval_<split>[_learned_seg][_step<rung>].json``; a run still training (its checkpoint.pt is what
+    there is to test) gets ``..._update<N>.json``: the checkpoint's, never taken for the final policy's."""
+    learned = "_learned_seg" if cfg.segmentation == "learned" else ""
+    rung = f"_step{cfg.rung}" if cfg.rung is not None else ""
+    if cfg.rung is None and about.get("policy") == "checkpoint.pt":
+        rung = f"_update{about.get('update')}"
+    return f"eval_{cfg.split}{learned}{rung}.json"
+
+
+def _identity(cfg: EvalConfig, path, about: dict) -> dict:
+    """What an eval file says it is (beside its results)."""
+    identity = {
+        "split": cfg.split,
+        "episodes_file": str(path),
+        "count": cfg.count,
+        "max_episode_steps": cfg.max_episode_steps,
+        "greedy": cfg.greedy,
+        "seed": cfg.seed,
+        "segmentation": cfg.segmentation,
+    }
+    identity |= {"segmenter": cfg.segmenter} if cfg.segmentation == "learned" else {}
+    identity |= {"rung": cfg.rung} if cfg.rung is not None else {}
+    return identity | about
+
+
+def _evaluate_into(cfg: EvalConfig, job: EvalJob, run: Path, path, out: Path, about: dict) -> tuple[dict, Path]:
     learned = cfg.segmentation == "learned"
-    rung = f"_step{cfg.rung}" if cfg.rung is not None else ""  # beside the final policy's files
-    job.video_dir = run / (("videos_learned_seg" if learned else "videos") + rung)
+    suffix = out.stem.removeprefix(f"eval_{cfg.split}").removeprefix("_learned_seg")  # beside the final policy's files
+    job.video_dir = run / (("videos_learned_seg" if learned else "videos") + suffix)
     workers = min(cfg.workers, cfg.count, len(job.episodes))
     result = evaluate_job(job, cfg.count, workers, cfg.torch_threads or 1)
     batch = min(cfg.batch, -(-min(cfg.count, len(job.episodes)) // workers))
-    result |= {"split": cfg.split, "episodes_file": str(path), "run": str(run), "batch": batch, "workers": workers}
+    result |= {"run": str(run), "batch": batch, "workers": workers} | _identity(cfg, path, about)
     result["platform"] = platform_info()
-    result |= {"segmentation": cfg.segmentation} | ({"segmenter": cfg.segmenter} if learned else {})
-    if cfg.rung is not None:
-        result["rung"] = cfg.rung
-    out = run / f"eval_{cfg.split}{'_learned_seg' if learned else ''}{rung}.json"  # beside the ground-truth one
     write_json_atomic(out, result)  # a killed eval leaves no half file that looks whole
     return result, out
 
@@ -367,6 +447,11 @@ def _eval_job(cfg: EvalConfig) -> None:
     for s, r in result["per_scene"].items():
         print(
             f"  {s}: SR {100 * r['success']:.1f} %, FDT {r['fdt']:.3f} m, SPL {100 * r['spl']:.1f} % ({r['episodes']})"
+        )
+    if result.get("policy") == "checkpoint.pt":
+        print(
+            f"{cfg.run} is still training: this tests its checkpoint.pt (update {result.get('update')}, "
+            f"{result.get('global_step')} env steps), written as {path.name}, not as the final policy's"
         )
     if math.isfinite(o["fdt"]):
         print(f"wrote {path} and {cfg.videos} videos in {path.parent / 'videos'}")

@@ -49,7 +49,7 @@ from nie_models.policy import ActorCritic
 from rl import checkpoint, resume_point
 from rl.config import TrainConfig, as_train_config, check_train_config
 from rl.env import InteractiveNavEnv
-from rl.episode_file import load_episodes
+from rl.episode_file import load_episodes, split_of
 from rl.ppo import PPOConfig, advantages, update
 from rl.rollout import collect_rollout, reset
 from rl.run_log import RunLog
@@ -174,6 +174,14 @@ def setup(cfg: TrainConfig | dict, announce: bool = True) -> Run:
         )
     ckpt = read_checkpoint(out, cfg, num_updates)
     episodes = load_episodes(cfg.episodes, cfg.task.name)
+    if split_of(cfg.episodes, episodes) == "test":  # the episodes results are tested on: not to be learnt
+        if not cfg.train_on_test:
+            raise UsageError(
+                f"episodes={cfg.episodes} holds test episodes: training on them would make every test of this "
+                "run a test on its training data; give a train split's file, or train_on_test=true if meant"
+            )
+        if announce and rank == 0:
+            print(f"training on the test episodes of {cfg.episodes} (train_on_test=true)")
     policy = make_policy(cfg).to(device)
     # a frozen engine that thaws later (nie.unfreeze_at) is in the optimizer from the start: Adam skips
     # parameters without a gradient, and a resumed run's optimizer state then fits whatever the step
@@ -400,7 +408,9 @@ def save_rungs(run: Run, steps_before: int) -> None:
     """Keep the policy for each ``eval_at`` rung this update reached (rank 0), with the step it was at."""
     for rung in run.cfg.eval_at:
         if run.rank == 0 and steps_before < rung <= run.global_step:
-            checkpoint.save(rung_file(run.out, rung), run.policy, run.cfg, {"global_step": run.global_step}, run.wall())
+            reached = {"update": run.global_step // run.steps_per_update, "global_step": run.global_step}
+            training = {"global_step": run.global_step}
+            checkpoint.save(rung_file(run.out, rung), run.policy, run.cfg, training, run.wall(), reached)
 
 
 def save_checkpoint(run: Run, update_index: int, point: dict) -> None:
@@ -411,7 +421,8 @@ def save_checkpoint(run: Run, update_index: int, point: dict) -> None:
         "rng": run.rng.bit_generator.state,
         "resume_point": point,
     }
-    checkpoint.save(run.out / "checkpoint.pt", run.policy, run.cfg, training, run.wall())
+    reached = {"update": update_index, "global_step": run.global_step}
+    checkpoint.save(run.out / "checkpoint.pt", run.policy, run.cfg, training, run.wall(), reached)
 
 
 def finish(run: Run) -> None:
@@ -421,7 +432,8 @@ def finish(run: Run) -> None:
     if run.rank == 0:
         from rl.plots import plot_diagnostics, plot_training
 
-        checkpoint.save(run.out / "policy.pt", run.policy, run.cfg, wall=run.wall())
+        reached = {"update": run.num_updates, "global_step": run.global_step}  # what rl.eval's results cite
+        checkpoint.save(run.out / "policy.pt", run.policy, run.cfg, wall=run.wall(), reached=reached)
         plot_training(run.out / "metrics.csv", run.out / "training_curves.png", run_name(run.cfg))
         plot_diagnostics(run.out / "metrics.csv", run.out / "diagnostics.png", run_name(run.cfg))
     if run.world_size > 1:

@@ -119,7 +119,7 @@ def episodes_file(tmp_path_factory):
 
     eps = make_episodes("objplace", "kitchen_03", 2000, 2)
     folder = tmp_path_factory.mktemp("eps")
-    write(folder, "test", eps, {})
+    write(folder, "test", eps, {"split": "test"})  # train scenes standing in for test ones
     return write(folder, "train", eps, {})
 
 

@@ -28,7 +28,7 @@ def obsnav_env(tmp_path_factory):
 
     eps = make_episodes("obsnav", "bedroom_02", 1000, 4)
     assert len(eps) >= 3
-    path = write(tmp_path_factory.mktemp("obsnav"), "test", eps[:3], {})
+    path = write(tmp_path_factory.mktemp("obsnav"), "test", eps[:3], {"split": "test"})
     env = InteractiveNavEnv("obsnav", path, {"camera": {"resolution": RL_RES}}, MAX_STEPS, shuffle=False)
     yield env
     env.close()

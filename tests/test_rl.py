@@ -387,7 +387,7 @@ def test_rl_train_and_eval_end_to_end(tmp_path, obsnav_episodes):
 
     eps_dir = tmp_path / "episodes"
     write(eps_dir, "train", obsnav_episodes, {})
-    write(eps_dir, "test", obsnav_episodes[:2], {})
+    write(eps_dir, "test", obsnav_episodes[:2], {"split": "test"})
     # a (tiny, untrained) pretrained engine for +nie=pretrained
     from train_nie.module import NIEPretraining
 
@@ -548,7 +548,14 @@ def test_torchrun_decentralised_ppo_keeps_one_model(tmp_path, obsnav_episodes):
     write(tmp_path / "eps", "train", obsnav_episodes, {})
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", "-m", "rl.train"]
     cmd += [f"episodes={tmp_path / 'eps' / 'train.jsonl'}", f"out={tmp_path / 'run'}", f"resolution={RES}"]
-    cmd += ["vector=sync", "num_envs=1", "ppo.rollout=10", "total_steps=40", "max_episode_steps=20"]
+    cmd += [
+        "vector=sync",
+        "num_envs=1",
+        "ppo.num_minibatches=1",
+        "ppo.rollout=10",
+        "total_steps=40",
+        "max_episode_steps=20",
+    ]
     cmd += ["progress=false", "torch_threads=1"]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
