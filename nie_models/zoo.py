@@ -13,7 +13,7 @@ frozen when asked.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields, is_dataclass
 from pathlib import Path
 
 from omegaconf import MISSING, OmegaConf
@@ -83,6 +83,16 @@ def make_policy(model: str | dict, task: str, resolution: int, nie: dict | None 
     from nie_models.checkpoint import load_nie
 
     engine, encoder, meta = load_nie(nie["checkpoint"])
+    asked, default = zoo_model(model).nie_config, zoo_model(zoo_model(model).name).nie_config
+    asked = asdict(asked) if is_dataclass(asked) else dict(asked)
+    default = asdict(default) if is_dataclass(default) else dict(default)
+    if differ := [k for k in asked if asked[k] != default.get(k) and asked[k] != meta["nie_config"].get(k)]:
+        # the engine keeps the architecture it was trained with: a model.nie_config.* beside it would be dropped
+        raise UsageError(
+            f"model.nie_config.{differ[0]}={asked[differ[0]]!r}, but {nie['checkpoint']} holds an engine with "
+            f"{differ[0]}={meta['nie_config'].get(differ[0])!r}, which it keeps: drop the setting, or train an "
+            "engine of that shape"
+        )
     if meta["resolution"] != resolution:
         raise UsageError(
             f"{nie['checkpoint']} was pretrained at {meta['resolution']} px; train with resolution={meta['resolution']}"

@@ -14,11 +14,12 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import numpy as np
 
-from cli import config_group, generated_block, renew_generated_block
+from cli import UsageError, config_group, generated_block, renew_generated_block
 from data.atomic import finite_or_none, write_json_atomic, write_text_atomic
 from nie_models import zoo
 from report.diagnostics import markdown_diagnostics, summarise_diagnostics
@@ -32,35 +33,65 @@ from report.ladder import (
 )
 from rl.config import RANDOM
 from rl.plots import plot_curves
-from rl.tasks import TASKS
+from rl.tasks import TASKS, Rewards
 
 README_MARK = "report results/{suite}"  # docs/results.md's and README.md's <!-- report results/SUITE --> parts
 
 
-def method_label(method: str) -> str:
-    """A run's row name in the tables, from its folder name's method part: ``<model>[-<nie>[-<engine>]]``.
+def row_label(record: dict) -> str:
+    """A table row's name, from what a record (or an eval file) says it is, never from a folder's name.
 
-    The model's label (conf/model) and, for ``+nie=...`` runs, the nie option's
-    (conf/nie): ``nie-pretrained`` is "NIE (pretrained, frozen)"; an engine other
-    than the affine one (``nie.predictor``, the dynamics benchmark's) is named
-    after it: ``nie-pretrained-relational``. A suite's own variant of a model keeps
-    its suffix: ``rgbd-failed-end`` is "PPO (failed-end)". Unknown methods keep their key.
+    In order: the ``label`` the record holds (its suite's ``labels:``, stored by rl.suite); the suite's
+    ``labels:`` for the method (conf/suite/<the record's suite>.yaml: records made before labels were
+    stored); else the fields it holds: the model's label (conf/model), then in brackets the nie option's
+    (conf/nie: "NIE (pretrained, frozen)"), an engine other than the affine one ("rigid engine"), each
+    reward that differs from its task's ("failed_end=-1") and ``init_from``. The random baseline is
+    "Random policy".
     """
-    if method == RANDOM:  # a suite's random_baseline
+    if record.get("label"):
+        return record["label"]
+    suite = config_group("suite").get(str(record.get("suite")), {}) if record.get("suite") else {}
+    if (given := (suite.get("labels") or {}).get(record.get("method"))) is not None:
+        return given
+    config = record.get("config") or {}
+    if record.get("method") == RANDOM or config.get("policy") == RANDOM:  # a suite's random_baseline
         return "Random policy"
-    model, _, nie = method.partition("-")
-    nie, _, engine = nie.partition("-")
-    if model not in zoo.model_names():
-        return method
-    if nie and nie not in config_group("nie") and method.replace("-", "_") in zoo.model_names():
-        return zoo.zoo_model(method.replace("-", "_")).label  # a zoo model's own name (nie-detached: nie_detached)
-    label = zoo.zoo_model(model).label
-    if nie and nie not in config_group("nie"):  # a variant of the suite's own (rgbd-failed-end): never two "PPO" rows
-        return f"{label} ({method.partition('-')[2]})"
-    extra = config_group("nie").get(nie, {}).get("label") if nie else None
-    if extra and engine:
-        extra = f"{extra}; {engine} engine"
-    return f"{label} ({extra})" if extra else label
+    model = config.get("model") or {}
+    if not model.get("name"):
+        return str(record.get("method", "?"))
+    label = model.get("label") or zoo.zoo_model(model["name"]).label
+    extras = []
+    nie = config.get("nie") or {}
+    if nie.get("label"):
+        extras.append(nie["label"])
+    engine = record.get("engine") or (model.get("nie_config") or {}).get("predictor")
+    if nie and engine and engine != "affine":
+        extras.append(f"{engine} engine")
+    task = config.get("task") or {}
+    defaults = {f.name: f.default for f in fields(Rewards) if f.default is not MISSING}
+    defaults |= (config_group("task").get(task.get("name"), {}).get("rewards") or {}) if task.get("name") else {}
+    for key, value in sorted((task.get("rewards") or {}).items()):
+        if key in defaults and value != defaults[key]:
+            extras.append(f"{key}={value:g}")
+    if config.get("init_from"):
+        extras.append(f"from {config['init_from']}")
+    return f"{label} ({'; '.join(extras)})" if extras else label
+
+
+def row_labels(records: dict[str, list[dict]]) -> dict[str, str]:
+    """{method: its row's name} of a suite's records; the records of one method must agree on it."""
+    labels = {}
+    for method, runs in records.items():
+        names = sorted({row_label(r) for r in runs})
+        if len(names) > 1:
+            raise UsageError(
+                f"the records of method {method} name different methods ({', '.join(names)}): one row each"
+            )
+        labels[method] = names[0]
+    if len(set(labels.values())) < len(labels):
+        twice = sorted({v for v in labels.values() if list(labels.values()).count(v) > 1})
+        raise UsageError(f"two methods would share the row {twice[0]!r}: give them labels: in their suites")
+    return labels
 
 
 def method_order(methods) -> list[str]:
@@ -70,7 +101,8 @@ def method_order(methods) -> list[str]:
 
 
 def gather(runs, split: str) -> dict:
-    """{task: {method key: [metrics, one per runs folder]}} from <runs>/<task>-<method>/eval_<split>.json.
+    """{task: {row label: [metrics, one per runs folder]}} from <runs>/*/eval_<split>.json, each row named
+    by what its file says it is (rl.eval records its policy's config; older files: the run's policy file).
 
     ``runs`` is one folder or several (one per seed, say): a method found in
     several folders gets one entry from each, in the order given.
@@ -80,9 +112,30 @@ def gather(runs, split: str) -> dict:
     for folder in folders:
         for path in sorted(folder.glob(f"*/eval_{split}.json")):
             result = json.loads(path.read_text())
-            task, _, method = path.parent.name.partition("-")
-            table.setdefault(task, {}).setdefault(method, []).append(result["overall"])
+            about = result if "config" in result else _run_config(path.parent)
+            task = (about.get("config") or {}).get("task", {}).get("name") or path.parent.name.partition("-")[0]
+            table.setdefault(task, {}).setdefault(row_label(about), []).append(result["overall"])
     return table
+
+
+def _run_config(run: Path) -> dict:
+    """What an eval file from before rl.eval recorded it says of its run: the run's own policy file's config."""
+    from rl import checkpoint
+
+    for name in checkpoint.FILES:
+        if (run / name).exists():
+            blob = checkpoint.load(run / name)
+            return {
+                "config": blob["config"],
+                "engine": (blob["policy_config"].get("nie_config") or {}).get("predictor"),
+            }
+    return {"method": run.name, "config": {"policy": RANDOM} if run.name.endswith(f"-{RANDOM}") else {}}
+
+
+def label_order(labels) -> list[str]:
+    """Row labels in the paper's order (the zoo's): the random policy first, each model's variants after it."""
+    rows = {zoo.zoo_model(name).label: k for k, name in enumerate(zoo.model_names())} | {"Random policy": -1}
+    return sorted(labels, key=lambda label: (rows.get(label.split(" (")[0], len(rows)), label))
 
 
 def _cells(results: list[dict]) -> list[str]:
@@ -95,7 +148,7 @@ def _cells(results: list[dict]) -> list[str]:
 
 
 def write_tables(table: dict, out: Path, split: str) -> str:
-    methods = method_order({m for t in table.values() for m in t})
+    methods = label_order({m for t in table.values() for m in t})
     tasks = [t for t in TASKS if t in table]
     head = "| method | " + " | ".join(f"{t} SR % | {t} FDT m | {t} SPL % | runs" for t in tasks) + " |"
     lines = [f"Results on the {split} split (means over runs; SR of each run in brackets)", ""]
@@ -106,8 +159,8 @@ def write_tables(table: dict, out: Path, split: str) -> str:
         for t in tasks:
             results = table[t].get(m)
             cells += [*_cells(results), str(len(results))] if results else ["", "", "", "0"]
-        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
-        rows.append([method_label(m), *cells])
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        rows.append([m, *cells])
     text = "\n".join(lines) + "\n"
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / f"table_{split}.md", text)
@@ -131,8 +184,10 @@ def suite_summary(folder: Path) -> dict:
     from report.results import load_records, summarise, summarise_comparisons, summarise_learned_masks
 
     records = load_records(folder)
+    check_rows(records)
     methods = summarise(records)
     summary = {
+        "labels": row_labels(records),  # each method's row name, from its records (suite_text renders it)
         "methods": methods,
         "comparisons": summarise_comparisons(records, summary=methods),
         "learned_masks": summarise_learned_masks(records),
@@ -144,11 +199,41 @@ def suite_summary(folder: Path) -> dict:
     return json.loads(json.dumps(summary)) | {"records_sha256": records_digest(folder)}
 
 
+def summary_labels(summary: dict) -> dict[str, str]:
+    """{method: row name} in the tables' order, as the summary holds them (from the records)."""
+    held = summary.get("labels") or {}
+    return {m: held.get(m, m) for m in method_order(summary["methods"])}
+
+
+# what makes records one row: a row pools the seeds of one method, trained and tested alike
+ROW_KEYS = {
+    "suite": lambda r: r.get("suite"),
+    "budget (total_steps)": lambda r: (r.get("config") or {}).get("total_steps"),
+    "train episodes": lambda r: (r.get("config") or {}).get("episodes"),
+    "test episodes": lambda r: (r.get("test") or {}).get("episodes_file"),
+    "test episode count": lambda r: len(r.get("episodes") or []),
+    "rungs": lambda r: [g.get("rung") for g in r.get("rungs") or []],
+}
+
+
+def check_rows(records: dict[str, list[dict]]) -> None:
+    """Refuse a row whose records come from different suites, budgets or test episodes: pooled, their
+    seeds would read as one method's and are not."""
+    for method, runs in records.items():
+        for what, of in ROW_KEYS.items():
+            values = {json.dumps(of(r), sort_keys=True) for r in runs}
+            if len(values) > 1:
+                raise UsageError(
+                    f"the records of {method} differ in {what} ({', '.join(sorted(values))}): one row pools "
+                    "runs made alike; move the others to their own suite folder"
+                )
+
+
 def suite_text(suite: str, summary: dict) -> str:
     """The text of a suite's README.md (and of its part of the project README), from its summary alone."""
     from report.results import markdown, markdown_comparisons, markdown_learned_masks
 
-    labels = {m: method_label(m) for m in method_order(summary["methods"])}
+    labels = summary_labels(summary)
     text = markdown(summary["methods"], suite, labels)
     if summary.get("comparisons"):
         text += "\n" + markdown_comparisons(summary["comparisons"], labels)
@@ -178,7 +263,8 @@ def suite_report(folder: Path) -> str:
     write_text_atomic(folder / "README.md", text)
     write_json_atomic(folder / "summary.json", summaries)
     records = load_records(folder)
-    curves = {method_label(m): [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
+    labels = summaries["labels"]
+    curves = {labels[m]: [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
     if curves:
         plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
     else:  # only untrained baselines so far: no empty axes, and no stale curves of records since removed
@@ -197,7 +283,7 @@ def plot_ladder(folder: Path, summary: dict, records: dict) -> None:
         references["random"] = {k: summary["methods"][RANDOM][f"{k}_iqm"][0] for k in ("success", "spl")}
     if scripted := scripted_reference(folder):
         references["scripted"], references["scripted_policy"] = scripted["overall"], scripted.get("policy")
-    labels = {m: method_label(m) for m in method_order(summary["methods"])}
+    labels = summary_labels(summary)
     title = f"suite {folder.name}: test SR and SPL against the training budget"
     plot_sample_efficiency(summary["rungs"], folder / "sample_efficiency.png", title, labels, references)
 

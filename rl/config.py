@@ -196,6 +196,9 @@ class SuiteSpec:
     task: str = MISSING  # obsnav | objplace (every run's task=)
     seeds: list[int] = MISSING
     methods: dict[str, list[str]] = MISSING  # folder name -> rl.train overrides of that method
+    # a method's row name in the tables (kept in its records); a method without one is named from what its
+    # records hold (the model, the nie option, the engine, reward overrides, init_from: report.tables.row_label)
+    labels: dict[str, str] = field(default_factory=dict)
     # methods run with other seeds than `seeds` (e.g. fewer for baselines): method -> its seeds
     method_seeds: dict[str, list[int]] = field(default_factory=dict)
     train: list[str] = MISSING  # rl.train overrides of every run (episodes, total_steps, envs, ...)

@@ -312,6 +312,9 @@ class Evaluated:
     # the policy file (policy.pt, checkpoint.pt, rungs/step<N>.pt) or "random", and the update and env
     # steps its weights were kept at: what the results say they are of
     about: dict = field(default_factory=dict)
+    # what the report names its row by (report.tables.row_label): the run's model, nie, task, init_from
+    # and the engine it used
+    names: dict = field(default_factory=dict)
 
 
 def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> Evaluated:
@@ -319,13 +322,18 @@ def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> Evaluated:
         task = cfg.task.name
         policy = RandomPolicy(task, cfg.resolution, device)
         folder = Path(cfg.out or f"runs/rl/{task}-random")
-        return Evaluated(policy, task, folder, {}, {"policy": RANDOM, "update": None, "global_step": None})
+        names = {"config": {"policy": RANDOM, "task": {"name": task}}}
+        return Evaluated(policy, task, folder, {}, {"policy": RANDOM, "update": None, "global_step": None}, names)
     run = Path(cfg.run)
     path = checkpoint.policy_file(run, cfg.rung)
     blob = checkpoint.load(path)
     train_cfg = blob["config"]
     about = {"policy": str(path.relative_to(run))} | checkpoint.reached(blob)
-    return Evaluated(checkpoint.policy_of(blob, device), train_cfg["task"]["name"], run, train_cfg["world"], about)
+    names = {"config": {k: train_cfg.get(k) for k in ("model", "nie", "task", "init_from")}}
+    if blob["policy_config"].get("nie"):
+        names["engine"] = (blob["policy_config"].get("nie_config") or {}).get("predictor")
+    policy = checkpoint.policy_of(blob, device)
+    return Evaluated(policy, train_cfg["task"]["name"], run, train_cfg["world"], about, names)
 
 
 # what an eval file must hold with the same values for another evaluation to replace it (without force):
@@ -395,7 +403,7 @@ def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
     # one evaluation writing into a folder at a time (its own lock: a run still training may be tested)
     with own_folder(run, "run" if cfg.run != "random" else "out", lock=".eval.lock", clean=False):
         check_replaceable(out, _identity(cfg, path, about), cfg.force)  # (another may have written meanwhile)
-        return _evaluate_into(cfg, job, run, path, out, about)
+        return _evaluate_into(cfg, job, run, path, out, about | target.names)
 
 
 def result_name(cfg: EvalConfig, about: dict) -> str:

@@ -281,7 +281,16 @@ def make_record(cfg: dict, method: str, seed: int, folder: Path, seconds: float)
         "episodes": evaluation["episodes"],
         **learned,
         **rung_results(cfg, method, folder),
+        **row_fields(cfg, method, policy),
     }
+
+
+def row_fields(cfg: dict, method: str, policy: dict) -> dict:
+    """What the report names the record's row by (report.tables.row_label): the suite's ``labels:`` entry
+    for the method, and the engine the policy really used (a loaded one keeps its own predictor)."""
+    fields = {"label": cfg["suite"].get("labels", {}).get(method)} if cfg["suite"].get("labels", {}).get(method) else {}
+    nie = (policy.get("policy_config") or {}).get("nie") and (policy["policy_config"].get("nie_config") or {})
+    return fields | ({"engine": nie.get("predictor")} if nie else {})
 
 
 def training_wall(policy: dict) -> dict:

@@ -8,11 +8,11 @@ from conftest import raw_yaml, setting_defaults, yaml_leaves
 from omegaconf import MISSING, OmegaConf
 
 import rl.config  # noqa: F401  (registers the schemas)
-from cli import CONF_DIR, compose
+from cli import CONF_DIR, UsageError, compose
 from nie_models import zoo
 from nie_models.nie import NIEConfig
 from nie_models.zoo import ZooModel
-from report.tables import method_label
+from report.tables import row_label
 from rl.config import NIESource
 from rl.ppo import PPOConfig
 from rl.tasks import TASKS, GenerationConfig, TaskConfig
@@ -63,17 +63,23 @@ def test_tasks_and_models_are_config_groups():
         and cfg["model"]["cpca"]
         and cfg["episodes"] == "episodes/objplace/train.jsonl"
     )
-    methods = ("rgbd", "nie-pretrained", "nie-finetuned", "nie-scratch", "nie_alpha10-scratch", "foo")
-    methods += ("nie-pretrained-relational",)
-    assert [method_label(m) for m in methods] == [  # docs/design.md's names of the NIE variants
+    methods = ([], ["+nie=pretrained"], ["+nie=finetuned"], ["+nie=scratch"], ["model=nie_alpha10", "+nie=scratch"])
+    assert [row_label(record_of(m)) for m in methods] == [  # docs/design.md's names of the NIE variants
         "PPO",
         "NIE (pretrained, frozen)",
         "NIE (pretrained, fine-tuned)",
         "NIE (joint)",
         "NIE 10xL (joint)",
-        "foo",
-        "NIE (pretrained, frozen; relational engine)",  # another engine of the dynamics benchmark
     ]
+    # another engine of the dynamics benchmark: the record says which the policy used
+    relational = record_of(["+nie=pretrained"]) | {"engine": "relational"}
+    assert row_label(relational) == "NIE (pretrained, frozen; relational engine)"
+
+
+def record_of(overrides: list[str], **fields) -> dict:
+    """A suite record as rl.suite makes it, as far as the row's name goes: the run's resolved config."""
+    config = OmegaConf.to_container(compose("rl_train", overrides), resolve=True)
+    return {"method": "any-folder-name", "config": config} | fields
 
 
 @pytest.mark.parametrize(
@@ -105,19 +111,32 @@ def test_reward_terms_are_the_tasks(task, step, opened):
     assert over["task"]["rewards"]["step"] == -1
 
 
-def test_the_diagnosis_variants_are_labelled_by_their_zoo_models():
-    from report.tables import method_label
+def test_rows_are_named_by_the_suites_labels_or_by_what_the_records_hold():
+    """No row name comes from a folder's name: a suite's labels: first, else the record's fields."""
+    detached = record_of(["+nie=scratch", "model=nie_detached"], method="nie-detached", suite="obsnav_diagnosis")
+    assert row_label(detached) == "NIE, summary detached"  # conf/suite/obsnav_diagnosis.yaml's labels:
+    assert row_label(detached | {"suite": None}) == "NIE, summary detached (joint)"  # the fields alone
+    assert row_label(record_of(["+nie=thawed"])) == "NIE (pretrained, frozen then joint)"
+    assert row_label(record_of(["+nie=thawed"], label="mine")) == "mine"  # the label a record holds
+    cost = record_of(["task.rewards.failed_end=-1.0"])
+    assert row_label(cost) == "PPO (failed_end=-1)" != row_label(record_of([]))  # not two "PPO" rows
+    assert row_label(record_of(["init_from=runs/a/policy.pt"])) == "PPO (from runs/a/policy.pt)"
+    assert row_label(record_of(["task=objplace", "task.rewards.step=-0.01"])) == "PPO (step=-0.01)"
+    assert row_label({"method": "random", "config": {"policy": "random"}}) == "Random policy"
 
-    assert method_label("nie-detached") == "NIE, summary detached"
-    assert method_label("nie-own-encoder") == "NIE, own encoder"
-    assert method_label("nie-thawed") == "NIE (pretrained, frozen then joint)"
 
+def test_a_row_pools_only_records_made_alike():
+    from report.tables import check_rows, row_labels
 
-def test_a_suites_own_variant_of_a_model_gets_a_row_name_of_its_own():
-    from report.tables import method_label
-
-    assert method_label("rgbd-failed-end") == "PPO (failed-end)" != method_label("rgbd")  # not two "PPO" rows
-    assert method_label("nie-scratch-relational") == "NIE (joint; relational engine)"  # engines unchanged
+    a = record_of([], suite="s", test={"episodes_file": "t.jsonl"})
+    b = record_of(["total_steps=40000"], suite="s", test={"episodes_file": "t.jsonl"})
+    with pytest.raises(UsageError, match=r"records of rgbd differ in budget \(total_steps\)"):
+        check_rows({"rgbd": [a, b]})
+    with pytest.raises(UsageError, match="records of rgbd differ in suite"):
+        check_rows({"rgbd": [a, a | {"suite": "other"}]})
+    check_rows({"rgbd": [a, a]})
+    with pytest.raises(UsageError, match="two methods would share the row 'PPO'"):
+        row_labels({"rgbd": [a], "rgbd-copy": [a]})
 
 
 @pytest.mark.parametrize(

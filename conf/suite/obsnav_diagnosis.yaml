@@ -12,6 +12,9 @@ methods:
   nie-own-encoder: [+nie=scratch, model=nie_own_encoder]    # the engine's own encoder
   # pretrained, frozen for the first third, then trained jointly
   nie-thawed: [+nie=thawed, nie.checkpoint=checkpoints/nie/bedrooms_64.pt, nie.unfreeze_at=10000]
+labels:   # the zoo models' own names: each is a variant of the joint NIE
+  nie-detached: NIE, summary detached
+  nie-own-encoder: NIE, own encoder
 random_baseline: false
 train: [episodes=episodes/obsnav_ladder/train.jsonl, ppo=paper, total_steps=30000, max_episode_steps=100,
         num_envs=8, vector=sync, torch_threads=1, progress=false, diagnostics_every=1]

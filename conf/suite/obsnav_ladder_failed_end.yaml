@@ -14,6 +14,9 @@ seeds: [0, 1, 2]
 methods:
   rgbd-failed-end: [task.rewards.failed_end=-1.0]       # PPO (failed-end)
   rgbd-failed-end-0.1: [task.rewards.failed_end=-0.1]   # PPO (failed-end-0.1)
+labels:   # one row each beside the ladder's PPO
+  rgbd-failed-end: PPO (failed-end)
+  rgbd-failed-end-0.1: PPO (failed-end-0.1)
 eval_at: [30000, 100000, 150000]
 random_baseline: false
 train: [episodes=episodes/obsnav_ladder/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=100,

@@ -16,6 +16,8 @@ methods:
   nie-pretrained-rigid: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64_rigid.pt]
 # the baselines and the engine comparison: 3 seeds (the fewest a verdict is given on)
 method_seeds: {rgbd_s: [0, 1, 2], rgbd_k: [0, 1, 2], nie-pretrained-rigid: [0, 1, 2]}
+# its records predate the engine's name in records (their config names the zoo's affine one)
+labels: {nie-pretrained-rigid: "NIE (pretrained, frozen; rigid engine)"}
 train: [episodes=episodes/obsnav_small/train.jsonl, total_steps=30000, max_episode_steps=100, num_envs=4,
         vector=sync, torch_threads=1, progress=false]
 eval: [episodes=episodes/obsnav_small/test.jsonl, count=250, max_episode_steps=100, videos=0, torch_threads=1]
