@@ -102,11 +102,14 @@ def collect(config: CollectConfig | dict) -> Path:
     out = Path(config.out)
     plan = make_plan(config.scenes, config.split, config.episodes_per_scene, config.episodes_per_shard, config.seed)
     finished_before = {j.index for j in plan if sidecar_path(out, j).exists()}
+    made = [p for p in (out, *out.parents) if not p.exists()]  # the folders this run makes
     try:
         _collect(out, config, plan)
     except BaseException as err:
         with contextlib.suppress(OSError):  # the error to report is the first one
             _remove_partial(out)  # the pool is gone by now, so its workers' temporaries are stale
+            if made and not any(sidecar_path(out, j).exists() for j in plan):
+                _remove_made(out, made)  # nothing finished: no plan.json or empty folder to refuse a rerun
         if isinstance(err, OSError):
             raise OutputError(_write_error(err, out, config, plan, finished_before)) from None
         raise
@@ -193,6 +196,17 @@ def _pool_results(todo, config, out, fp, bar, wait: bool):
                     bar.update(start + counter.value - bar.n)
             bar.update(start + counter.value - bar.n)
             yield result
+
+
+def _remove_made(out: Path, made: list[Path]) -> None:
+    """Remove a dataset folder this run made and finished nothing in: its plan and empty folders."""
+    (out / PLAN_FILE).unlink(missing_ok=True)
+    for sub in sorted((p for p in out.rglob("*") if p.is_dir()), key=lambda p: len(p.parts), reverse=True):
+        if not any(sub.iterdir()):
+            sub.rmdir()
+    for folder in made:  # out first, then the parents it needed
+        if folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
 
 
 def _remove_partial(out: Path) -> list[Path]:

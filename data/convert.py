@@ -8,6 +8,7 @@ already have Parquet are left alone unless ``force=true``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,39 +24,44 @@ from data.readers import load_manifest
 
 
 def convert(root: str | Path, force: bool = False) -> int:
-    """Returns the number of shards converted."""
+    """Returns the number of shards converted.
+
+    All or nothing: every shard to convert is read whole (CRCs checked) and written to a temporary
+    beside its final name first; only when all of them are good are they renamed into place and the
+    sidecars, the manifest and the card updated. A damaged MCAP shard stops it with the dataset as it was.
+    """
     root = Path(root)
     manifest = load_manifest(root)
-    converted = 0
-    for shard in manifest["shards"]:
+    for shard in manifest["shards"]:  # every input checked before the first write
         if "mcap" not in shard["files"]:
             raise ShardError(root / "manifest.json", f"shard {shard['index']} has no MCAP file to convert from")
-        if "parquet" in shard["files"] and not force:
-            continue
-        src = root / shard["files"]["mcap"]["path"]
-        dst = root / "parquet" / src.with_suffix(".parquet").name
-        with atomic_path(dst) as tmp:
+    todo = [s for s in manifest["shards"] if force or "parquet" not in s["files"]]
+    with contextlib.ExitStack() as staged:  # leaving it on an error removes every temporary; on success renames
+        written = []
+        for shard in todo:
+            src = root / shard["files"]["mcap"]["path"]
+            dst = root / "parquet" / src.with_suffix(".parquet").name
+            tmp = staged.enter_context(atomic_path(dst))
             with ParquetShardWriter(tmp, {"shard": shard["index"], "converted_from": src.name}) as w:
                 for record in iter_mcap_records(src):
                     w.write(record)
-        if w.rows != shard["rows"]:
-            dst.unlink()
-            raise ShardError(src, f"{w.rows} records, the manifest says {shard['rows']}")
-        shard["files"]["parquet"] = {
-            "path": str(dst.relative_to(root)),
-            "bytes": dst.stat().st_size,
-            "sha256": sha256_of(dst),
+            if w.rows != shard["rows"]:
+                raise ShardError(src, f"{w.rows} records, the manifest says {shard['rows']}")
+            written.append((shard, src, dst, tmp))
+        files = {
+            id(shard): {"bytes": Path(tmp).stat().st_size, "sha256": sha256_of(tmp)} for shard, _, _, tmp in written
         }
+    for shard, src, dst, _ in written:  # all renamed into place: now the records that list them
+        shard["files"]["parquet"] = {"path": str(dst.relative_to(root))} | files[id(shard)]
         sidecar = root / "shards" / f"{src.stem}.json"
         if sidecar.exists():
             info = json.loads(sidecar.read_text())
             info["files"]["parquet"] = shard["files"]["parquet"]
             write_json_atomic(sidecar, info)
-        converted += 1
-    if converted:
+    if written:
         write_json_atomic(root / "manifest.json", manifest)
         write_card(root, manifest, json.loads((root / "stats.json").read_text()))
-    return converted
+    return len(written)
 
 
 @dataclass

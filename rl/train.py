@@ -122,6 +122,7 @@ def _train(run: Run) -> Path:
     if run.resume_point is not None:  # the envs, the carry and every generator as the checkpoint left them
         carry = resume_point.restore(run.resume_point, envs, log, run.device)
     last_save = time.monotonic()
+    stopped = False
     try:
         for upd in range(run.start_update, run.num_updates):
             lr = anneal_lr(run.optimizer, run.ppo, run.global_step, run.num_updates * run.steps_per_update)
@@ -144,10 +145,18 @@ def _train(run: Run) -> Path:
                 if checkpoint_due(run, upd, time.monotonic() - last_save):
                     save_checkpoint(run, upd + 1, resume_point.capture(envs, carry, log))
                     last_save = time.monotonic()
+    except BaseException:
+        stopped = True
+        raise
     finally:  # also when stopped (Ctrl-C, an error): the rows and events logged so far reach the disk
-        envs.close()
-        if log is not None:
-            log.close()
+        try:
+            envs.close()
+        except (BrokenPipeError, EOFError, ConnectionError):
+            if not stopped:  # (stopped by Ctrl-C, its env processes got it too and are gone already)
+                raise
+        finally:
+            if log is not None:
+                log.close()
     finish(run)
     return run.out
 
