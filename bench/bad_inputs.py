@@ -23,6 +23,7 @@ sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).re
 
 ROOT = Path(__file__).resolve().parents[1]
 RES = 40
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))  # commands run in the work folder use this checkout's code
 
 
 @dataclass
@@ -38,6 +39,7 @@ class Case:
 def cases() -> list[Case]:
     train = ["-m", "rl.train", "episodes={w}/eps/train.jsonl", "task=objplace", f"resolution={RES}", "vector=sync"]
     train += ["num_envs=2", "ppo.rollout=10", "total_steps=20", "progress=false"]
+    test = ["episodes={w}/eps/test.jsonl"]
     bug = (
         "import sys, numpy as np, rl.ppo, rl.train; "
         "rl.train.advantages = lambda r, c: np.zeros((2, 3)) + np.zeros((4, 5)); "  # a shape bug, as injected
@@ -142,6 +144,119 @@ def cases() -> list[Case]:
             "being collected by pid",
             code=1,
         ),
+        # data lost or replaced: each refuses
+        Case(
+            "rl.eval run=random out=<a trained run>",
+            ["-m", "rl.eval", "run=random", "task=objplace", f"resolution={RES}", "out={w}/trained", *test],
+            "holds a trained run",
+        ),
+        Case(
+            "rl.episodes count=0 out=<a folder of episodes>",
+            ["-m", "rl.episodes", "task=objplace", "split=train", "count=0", "out={w}/eps"],
+            "count=0; must be an integer >= 1",
+        ),
+        Case(
+            "rl.episodes out=<episodes made otherwise>",
+            ["-m", "rl.episodes", "task=objplace", "split=train", "count=5", "out={w}/eps", "progress=false"],
+            "holds episodes that rl.episodes did not make",
+        ),
+        Case(
+            "train_nie export=<an rl policy.pt>",
+            ["-m", "train_nie", "data={w}/ds", "out={w}/nie_over_policy", "export={w}/trained/policy.pt"],
+            "holds a pushnav-policy-1 file, not a NIE engine",
+            no_folder="{w}/nie_over_policy",
+        ),
+        Case(
+            "data.convert force=true with a corrupt MCAP shard",
+            ["-m", "data.convert", "dataset={w}/corrupt_mcap", "force=true"],
+            "data CRC mismatch",
+        ),
+        Case(
+            "rl.eval max_episode_steps=0",
+            ["-m", "rl.eval", "run={w}/trained", *test, "max_episode_steps=0"],
+            "max_episode_steps=0; must be an integer >= 1",
+        ),
+        Case(
+            "rl.eval count=1 over an eval of count=2",
+            ["-m", "rl.eval", "run={w}/evaluated", *test, "count=1", "videos=0"],
+            "holds another evaluation (count=2 there, 1 here)",
+        ),
+        # settings checked where they are declared
+        *[
+            Case(f"rl.train {s}", [*train, s, "out={w}/bad_ppo"], says, no_folder="{w}/bad_ppo")
+            for s, says in (
+                ("ppo.rollout=0", "ppo.rollout=0; must be an integer >= 1"),
+                ("ppo.lr=-1", "ppo.lr=-1.0; must be >= 0"),
+                ("ppo.epochs=0", "ppo.epochs=0; must be an integer >= 1"),
+                ("ppo.gamma=2", "ppo.gamma=2.0; must be in (0, 1]"),
+                ("ppo.num_minibatches=3", "ppo.num_minibatches=3 with num_envs=2"),
+                ("total_steps=10", "total_steps=10 is less than one rollout"),
+                ("world.physics.timestep_s=0", "world.physics.timestep_s=0.0; must be in (0, 0.1]"),
+            )
+        ],
+        Case(
+            "rl.train model.nie_config.hidden_dim=128 beside a 32-wide engine",
+            [*train, "+nie=pretrained", "nie.checkpoint={w}/nie32.pt", "model.nie_config.hidden_dim=128"]
+            + ["out={w}/nie128"],
+            "model.nie_config.hidden_dim=128, but",
+            no_folder="{w}/nie128",
+        ),
+        Case(
+            "train_nie batch_size=0",
+            ["-m", "train_nie", "data={w}/ds", "batch_size=0", "out={w}/nie_bs0"],
+            "batch_size=0; must be an integer >= 1",
+            no_folder="{w}/nie_bs0",
+        ),
+        Case(
+            "train_nie max_epochs=0",
+            ["-m", "train_nie", "data={w}/ds", "max_epochs=0", "out={w}/nie_ep0", "export="],
+            "max_epochs=0; must be an integer >= 1",
+            no_folder="{w}/nie_ep0",
+        ),
+        *[
+            Case(f"collect {s}", ["-m", "collect", "scenes=kitchen_01", s, "out={w}/phys"], says, no_folder="{w}/phys")
+            for s, says in (
+                ("world.physics.timestep_s=0", "world.physics.timestep_s=0.0; must be in (0, 0.1]"),
+                ("world.physics.solver_iterations=0", "world.physics.solver_iterations=0; must be an integer >= 1"),
+            )
+        ],
+        # the machine's faults: one line naming the path and what to do
+        *[
+            Case(f"{name} out=<{what}>", [*args, f"out={{w}}/{where}/x"], says)
+            for name, args in (
+                ("rl.train", train),
+                ("rl.episodes", ["-m", "rl.episodes", "task=objplace", "count=1"]),
+                ("rl.eval", ["-m", "rl.eval", "run=random", "task=objplace", f"resolution={RES}", *test]),
+                ("train_nie", ["-m", "train_nie", "data={w}/ds", "export="]),
+            )
+            for what, where, says in (("a file", "afile", "afile"), ("a symlink loop", "loop", "loop"))
+        ],
+        Case("report dir=<a symlink loop>", ["-m", "report", "dir={w}/loop"], "loop"),
+        # results that say what they are
+        Case(
+            "rl.eval episodes=<the train file>",
+            ["-m", "rl.eval", "run={w}/trained", "episodes={w}/eps/train.jsonl"],
+            "holds train episodes, not test: say split=train",
+        ),
+        Case(
+            "rl.train on the test split",
+            [*train[:2], "episodes={w}/eps/test.jsonl", *train[3:], "out={w}/on_test"],
+            "holds test episodes",
+            no_folder="{w}/on_test",
+        ),
+        Case(
+            "episode ids twice",
+            [*train[:2], "episodes={w}/dup/train.jsonl", *train[3:], "out={w}/dup_run"],
+            "again (first on line 1)",
+            no_folder="{w}/dup_run",
+        ),
+        Case(
+            "a target inside a wall",
+            [*train[:2], "episodes={w}/walled/train.jsonl", *train[3:], "out={w}/walled_run"],
+            "cannot be reached",
+            no_folder="{w}/walled_run",
+        ),
+        Case("report of two suites in one row", ["-m", "report", "dir={w}/two_suites"], "differ in suite"),
         Case(
             "a bug (a shape error injected into GAE)",
             ["-c", bug, *train[2:], "out={w}/bug_run"],
@@ -170,7 +285,7 @@ def prepare(work: Path) -> None:
     if not (work / "trained" / "policy.pt").exists():
         args = ["episodes=eps/train.jsonl", "task=objplace", f"resolution={RES}", "vector=sync", "num_envs=2"]
         args += ["ppo.rollout=10", "total_steps=20", "progress=false", "out=trained"]
-        subprocess.run([sys.executable, "-m", "rl.train", *args], cwd=work, check=True, capture_output=True)
+        subprocess.run([sys.executable, "-m", "rl.train", *args], cwd=work, check=True, capture_output=True, env=ENV)
     episode = json.loads((work / "eps" / "train.jsonl").read_text().splitlines()[0])
     for name, change in (("bad_scene", {"scene": "kitchen_99"}), ("bad_category", None), ("empty", None)):
         folder = work / name
@@ -199,6 +314,45 @@ def prepare(work: Path) -> None:
         (work / name / "rgbd" / "seed0.json").write_text(text)
     (work / "collecting" / "shards").mkdir(parents=True, exist_ok=True)
     assert load_episodes(work / "eps" / "train.jsonl")
+    prepare_more(work, episode)
+
+
+def prepare_more(work: Path, episode: dict) -> None:
+    """What the cases of data lost, machine faults and results need: a small dataset and a damaged copy,
+    an evaluated run, a 32-wide engine, a file and a symlink loop where folders belong, bad episode files."""
+    import shutil
+
+    import torch
+
+    from train_nie.module import NIEPretraining
+
+    if not (work / "ds" / "manifest.json").exists():
+        args = ["scenes='kitchen_02,kitchen_22,kitchen_27'", "episodes_per_scene=1", "steps_per_episode=4"]
+        args += [f"resolution={RES}", "progress=false", "out=ds"]
+        subprocess.run([sys.executable, "-m", "collect", *args], cwd=work, check=True, capture_output=True, env=ENV)
+    if not (work / "corrupt_mcap").exists():
+        shutil.copytree(work / "ds", work / "corrupt_mcap")
+        mcap = sorted((work / "corrupt_mcap" / "mcap").glob("*.mcap"))[-1]
+        data = bytearray(mcap.read_bytes())
+        data[len(data) // 2 : len(data) // 2 + 64] = os.urandom(64)
+        mcap.write_bytes(bytes(data))
+    if not (work / "evaluated" / "eval_test.json").exists():
+        shutil.copytree(work / "trained", work / "evaluated", dirs_exist_ok=True)
+        args = ["run=evaluated", "episodes=eps/test.jsonl", "count=2", "videos=0"]
+        subprocess.run([sys.executable, "-m", "rl.eval", *args], cwd=work, check=True, capture_output=True, env=ENV)
+    torch.save(NIEPretraining(RES, {"hidden_dim": 32}).export(), work / "nie32.pt")
+    (work / "afile").write_text("a file where a folder belongs\n")
+    if not (work / "loop").is_symlink():
+        (work / "loop").symlink_to("loop")
+    for name, lines in (("dup", [episode, episode]), ("walled", [dict(episode, target=[-3.0, -3.0])])):
+        (work / name).mkdir(exist_ok=True)
+        (work / name / "train.jsonl").write_text("".join(json.dumps(e) + "\n" for e in lines))
+        (work / name / "train.json").write_text((work / "eps" / "train.json").read_text())
+    record = json.loads((work / "nan_suite" / "rgbd" / "seed0.json").read_text())
+    record["test"]["overall"]["fdt"] = 0.5
+    for seed, suite in ((0, "a"), (1, "b")):
+        (work / "two_suites" / "rgbd").mkdir(parents=True, exist_ok=True)
+        (work / "two_suites" / "rgbd" / f"seed{seed}.json").write_text(json.dumps(record | {"suite": suite}))
 
 
 def run_case(case: Case, work: Path) -> dict:

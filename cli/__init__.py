@@ -276,6 +276,8 @@ def hydra_command(
         # them instead, it lets us say them in one line (unless the user asked for them).
         before = os.environ.get("HYDRA_FULL_ERROR")
         os.environ["HYDRA_FULL_ERROR"] = "1"
+        # the paths given on the command line, for a fault before the job starts (Hydra's ${out}/hydra)
+        note_setting_paths([a.partition("=")[2] for a in sys.argv[1:] if "=" in a])
         try:
             with stop_on_sigterm():
                 _main()

@@ -281,6 +281,11 @@ def check_replaceable(out: Path, split: str, settings: dict, force: bool) -> Non
         held = json.loads(meta_path.read_text())
     except (OSError, ValueError):
         return  # not one rl.episodes wrote whole: replaced
+    if "generation" not in held:  # hand-made, or another tool's: not this command's to replace
+        raise UsageError(
+            f"{out / (split + '.jsonl')} holds episodes that rl.episodes did not make (its {meta_path.name} says "
+            "nothing of how): give another out=, or force=true to replace them"
+        )
     differ = [f"{k}={held[k]!r} there, {v!r} here" for k, v in settings.items() if k in held and held[k] != v]
     if differ:
         raise UsageError(
