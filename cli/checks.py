@@ -8,10 +8,29 @@ A value still MISSING (``"???"``: a config group's file fills it in later) is no
 from __future__ import annotations
 
 import math
+import sys
+from dataclasses import is_dataclass
 
 from cli import UsageError
 
 MISSING = "???"
+
+# (the dataclass, the setting as a user writes it) -> what is valid: noted by every check as it runs, so
+# that docs/make_settings.py gives each setting's range from the checks themselves (made with the defaults)
+RANGES: dict[tuple[str, str], str] = {}
+
+
+def note(name: str, valid: str) -> None:
+    """Note what is valid for ``name`` under the dataclass whose check runs (the nearest caller holding one
+    as ``self``, ``cfg`` or ``config``)."""
+    frame = sys._getframe(1)
+    while frame is not None:
+        for key in ("self", "cfg", "config"):
+            held = frame.f_locals.get(key)
+            if is_dataclass(held) and not isinstance(held, type):
+                RANGES[(type(held).__name__, name)] = valid
+                return
+        frame = frame.f_back
 
 
 def _given(value) -> bool:
@@ -20,15 +39,16 @@ def _given(value) -> bool:
 
 def whole(name: str, value, low: int | None = None, high: int | None = None, null: bool = False, why: str = "") -> None:
     """An integer (not a bool) within [low, high]; None too where ``null``."""
+    bounds = f" >= {low}" if low is not None else ""
+    bounds = f" from {low} to {high}" if low is not None and high is not None else bounds
+    valid = f"an integer{bounds}{', or null' if null else ''}"
+    note(name, valid)
     if value == MISSING or (value is None and null):
         return
-    bounds = (
-        f" from {low} to {high}" if low is not None and high is not None else f" >= {low}" if low is not None else ""
-    )
     if isinstance(value, bool) or not isinstance(value, int) or (low is not None and value < low):
-        raise UsageError(f"{name}={value!r}; must be an integer{bounds}{', or null' if null else ''}{why}")
+        raise UsageError(f"{name}={value!r}; must be {valid}{why}")
     if high is not None and value > high:
-        raise UsageError(f"{name}={value!r}; must be an integer{bounds}{', or null' if null else ''}{why}")
+        raise UsageError(f"{name}={value!r}; must be {valid}{why}")
 
 
 def number(
@@ -42,8 +62,6 @@ def number(
     why: str = "",
 ) -> None:
     """A finite number within its bounds (``low_open``: ``> low``, else ``>= low``; the same for ``high``)."""
-    if value == MISSING or (value is None and null):
-        return
     left = "(" if low_open else "["
     right = ")" if high_open else "]"
     if low is not None and high is not None:
@@ -54,6 +72,9 @@ def number(
         valid = f"{'<' if high_open else '<='} {high:g}"
     else:
         valid = "a finite number"
+    note(name, f"{valid}{', or null' if null else ''}")
+    if value == MISSING or (value is None and null):
+        return
     message = f"{name}={value!r}; must be {valid}{', or null' if null else ''}{why}"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise UsageError(message)
@@ -64,12 +85,14 @@ def number(
 
 
 def choice(name: str, value, choices) -> None:
+    note(name, " \\| ".join(map(str, choices)))
     if _given(value) and value not in choices:
         raise UsageError(f"{name}={value!r}; valid: {', '.join(map(str, choices))}")
 
 
 def seed(name: str, value) -> None:
     """Seeds go to torch, numpy and Python: 0 to 2**31 - 1 fits all of them."""
+    note(name, f"an integer from 0 to {2**31 - 1}")
     if value == MISSING:
         return
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**31:

@@ -12,7 +12,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from cli import UsageError, compose
+from cli import UsageError, checks, compose
 from collect.episode import EpisodeConfig, PolicyConfig
 from data.formats import FORMATS
 from sim.actions import Action
@@ -94,6 +94,9 @@ def check(config: CollectConfig) -> CollectConfig:
     for key in ("episodes_per_scene", "steps_per_episode", "episodes_per_shard", "workers"):
         _whole(key, getattr(config, key), 1)
     _whole("resolution", config.resolution, MIN_RESOLUTION)
+    checks.note("resolution", f"an integer from {MIN_RESOLUTION} to {MAX_RESOLUTION}")
+    checks.note("seed", f"an integer from 0 to {2**31 - 1}")
+    checks.note("format", " \\| ".join((*FORMATS, "both")))
     if config.resolution > MAX_RESOLUTION:
         raise UsageError(
             f"resolution={config.resolution} is too large; use {MAX_RESOLUTION} or less (a frame buffer and a "
@@ -147,6 +150,7 @@ def _known_keys(node, valid: tuple[str, ...], prefix: str) -> None:
 
 
 def _whole(key: str, value, low: int | None) -> None:
+    checks.note(key, f"an integer >= {low}" if low is not None else "an integer")
     if isinstance(value, bool) or not isinstance(value, int):
         bound = f" >= {low}" if low is not None else ""
         raise UsageError(f"{key}={value!r} is not a whole number; use an integer{bound}")

@@ -107,7 +107,9 @@ def default_of(f) -> str:
     return f"`{text}`" if text != "" else '`""`'
 
 
-def rows(cls: type, prefix: str = "") -> list[str]:
+def rows(cls: type, prefix: str = "", command: type | None = None) -> list[str]:
+    from cli.checks import RANGES
+
     out = []
     notes = comments(cls)
     for f in fields(cls):
@@ -115,11 +117,25 @@ def rows(cls: type, prefix: str = "") -> list[str]:
         nested = f.default_factory() if f.default_factory is not MISSING else None
         if is_dataclass(nested):
             out.append(f"| `{name}.*` | | {notes.get(f.name, '') or type(nested).__name__} |")
-            out += rows(type(nested), f"{name}.")
+            out += rows(type(nested), f"{name}.", command or cls)
             continue
         meaning = notes.get(f.name, "").replace("|", "\\|")
+        valid = RANGES.get((cls.__name__, name)) or RANGES.get(((command or cls).__name__, name))
+        if valid:  # what the dataclass's own check lets through (cli.checks notes it as it runs)
+            meaning = f"{meaning.rstrip('.')}; valid: {valid}" if meaning else f"valid: {valid}"
         out.append(f"| `{name}` | {default_of(f)} | {meaning} |")
     return out
+
+
+def check_defaults() -> None:
+    """Make every command's default config, so that each check runs once and notes its range."""
+    from omegaconf import OmegaConf
+
+    from cli import compose
+
+    for config in ("collect", "train_nie", "train_seg", "episodes", "rl_train", "rl_eval", "eval_nie"):
+        OmegaConf.to_object(compose(config))
+    OmegaConf.to_object(compose("dynamics_benchmark"))
 
 
 def render() -> str:
@@ -134,9 +150,21 @@ def render() -> str:
         "`key=value` only: an old form (`data.inspect DIR`, `--out X`) is refused in one line giving the",
         "new one.",
         "",
+        "Each setting's range (\"valid: ...\") is what its dataclass checks when the config is made",
+        "(`__post_init__`, `cli.checks`), before a command writes anything: a value outside it is one line",
+        "naming it. Relations checked beside the ranges: `rl.train`'s `ppo.num_minibatches` <= `num_envs`",
+        "(a minibatch is a group of envs), `total_steps` >= one rollout (`ppo.rollout` x `num_envs`),",
+        "`eval_at` within `total_steps`; the world's `actions.move_m` = `grid_m`, `camera.near_m` <",
+        "`camera.far_m`, `agent.start_horizon_deg` within the horizon limits; `collect`'s",
+        "`episode.objects_min` <= `episode.objects_max`; a `model.nie_config.*` beside a loaded engine of",
+        "another shape is refused (the engine keeps its own). `force=true` (`rl.eval`, `rl.episodes`,",
+        "`train_nie`, `train_seg`) writes over a file made by another kind of run or with other settings.",
+        "",
     ]
     global _SMALL
-    for command, cls in commands():
+    listed = commands()
+    check_defaults()
+    for command, cls in listed:
         _SMALL = command not in HYDRA_COMMANDS
         parts += [f"## `{command}`", "", f"`{cls.__module__}.{cls.__name__}`", ""]
         parts += ["| setting | default | meaning |", "|---|---|---|", *rows(cls), ""]

@@ -270,6 +270,7 @@ POLICY_MIN_RESOLUTION = 40  # the smallest images the policies' CNNs take (8/4, 
 
 
 def check_resolution(resolution: int) -> None:
+    checks.note("resolution", f"an integer from {POLICY_MIN_RESOLUTION} to {MAX_RESOLUTION}")
     if not POLICY_MIN_RESOLUTION <= resolution <= MAX_RESOLUTION:
         raise UsageError(
             f"resolution={resolution}; must be {POLICY_MIN_RESOLUTION} to {MAX_RESOLUTION} pixels (the policy's CNN "

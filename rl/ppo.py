@@ -62,6 +62,14 @@ class PPOConfig:
         checks.number("ppo.max_grad_norm", self.max_grad_norm, 0, low_open=True)
         for key in ("value_coef", "entropy_coef"):
             checks.number(f"ppo.{key}", getattr(self, key), 0)
+        for key, valid in (
+            ("advantage_norm", " \\| ".join(ADVANTAGE_NORMS)),
+            ("nie_average", " \\| ".join(NIE_AVERAGES)),
+        ):
+            checks.note(f"ppo.{key}", valid)
+        checks.note("ppo.lr_horizon", "an integer >= 1, or null")
+        checks.note("ppo.value_clip", "> 0, or null")
+        checks.note("ppo.adam_eps", "> 0")
         if self.advantage_norm not in ADVANTAGE_NORMS:
             raise UsageError(f"ppo.advantage_norm={self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}")
         if self.nie_average not in NIE_AVERAGES:

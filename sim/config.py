@@ -132,6 +132,9 @@ class WorldConfig:
             if hasattr(group, "check"):  # (a dict here is an unconverted node: world_config_from converts it)
                 group.check()
         checks.number("world.grid_m", self.grid_m, 0, low_open=True)
+        checks.note("world.camera.renderer", " \\| ".join(RENDERERS))
+        checks.note("world.actions.push_mode", " \\| ".join(PUSH_MODES))
+        checks.note("world.camera.resolution", f"an integer from {MIN_RESOLUTION} to {MAX_RESOLUTION}")
         if self.camera.renderer not in RENDERERS:
             raise UsageError(f"world.camera.renderer={self.camera.renderer!r}; valid choices: {', '.join(RENDERERS)}")
         if self.actions.push_mode not in PUSH_MODES:
