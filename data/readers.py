@@ -68,7 +68,15 @@ def shard_files(root: str | Path, fmt: str) -> list[Path]:
     a one-line error when the dataset is not a finished one or has none."""
     root = Path(root)
     manifest = load_manifest(root)
-    files = [root / s["files"][fmt]["path"] for s in manifest["shards"] if fmt in s["files"]]
+    listed = [s["files"][fmt] for s in manifest["shards"] if fmt in s["files"]]
+    files = [root / f["path"] for f in listed]
+    for path, entry in zip(files, listed):  # a shard replaced or cut since (cheap: sizes; data.validate: hashes)
+        if entry.get("bytes") is not None and path.is_file() and path.stat().st_size != entry["bytes"]:
+            raise ShardError(
+                path,
+                f"{path.stat().st_size} bytes, the manifest says {entry['bytes']}: not the shard it lists",
+                "run `python -m data.validate dataset=DIR` and rerun the command that made the dataset",
+            )
     if not files:
         have = sorted({f for s in manifest["shards"] for f in s["files"]})
         hint = "; add them with `python -m data.convert dataset=DIR`" if fmt == "parquet" and "mcap" in have else ""
