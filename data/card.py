@@ -33,7 +33,7 @@ def _short_line(short: list) -> str:
 
 def write_card(out: Path, manifest: dict, stats: dict) -> None:
     """``out/README.md``: data/card_template.md filled from the manifest and the statistics."""
-    cfg, rows = manifest["config"], manifest["rows"]
+    collected, rows = manifest["config"], manifest["rows"]
     fields = {
         "name": out.name,
         "out": str(out),
@@ -56,26 +56,26 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         ),
         "rolled_back": _rolled_back(stats),
         "short": _short_episodes(stats.get("episodes_short_of_objects", [])),
-        "columns": "\n".join(_column_row(f, cfg["resolution"]) for f in FIELDS),
-        "command": f"python -m collect scenes={cfg['scenes']} episodes_per_scene={cfg['episodes_per_scene']} "
-        f"steps_per_episode={cfg['steps_per_episode']} resolution={cfg['resolution']} seed={cfg['seed']}",
+        "columns": "\n".join(_column_row(f, collected["resolution"]) for f in FIELDS),
+        "command": f"python -m collect scenes={collected['scenes']} episodes_per_scene={collected['episodes_per_scene']} "
+        f"steps_per_episode={collected['steps_per_episode']} resolution={collected['resolution']} seed={collected['seed']}",
     }
     write_text_atomic(out / "README.md", Template(TEMPLATE.read_text()).substitute(fields))
 
 
 def _inside(manifest: dict, stats: dict) -> list[str]:
-    cfg, rows = manifest["config"], manifest["rows"]
+    collected, rows = manifest["config"], manifest["rows"]
     sizes: dict[str, int] = {}
     for shard in manifest["shards"]:
         for fmt, f in shard["files"].items():
             sizes[fmt] = sizes.get(fmt, 0) + f["bytes"]
     lines = [
-        f"- scenes: `{cfg['scenes']}`" + (f", split `{cfg['split']}` only" if cfg["split"] else ""),
-        f"- {stats['episodes']} episodes × {cfg['steps_per_episode']} steps = {rows} transitions, "
+        f"- scenes: `{collected['scenes']}`" + (f", split `{collected['split']}` only" if collected["split"] else ""),
+        f"- {stats['episodes']} episodes × {collected['steps_per_episode']} steps = {rows} transitions, "
         f"{len(manifest['shards'])} shards",
-        f"- images {cfg['resolution']}×{cfg['resolution']} (RGB, depth in metres, instance segmentation); "
+        f"- images {collected['resolution']}×{collected['resolution']} (RGB, depth in metres, instance segmentation); "
         f"intrinsics fx, fy, cx, cy = {_intrinsics(stats)} (measured from the renderer's frames)",
-        f"- {cfg['episode']['objects_min']}–{cfg['episode']['objects_max']} movable objects per episode, "
+        f"- {collected['episode']['objects_min']}–{collected['episode']['objects_max']} movable objects per episode, "
         "variants 1–4 in train/val scenes and 5 in test scenes; "
         + _short_line(stats.get("episodes_short_of_objects", [])),
         "- files: "
@@ -85,9 +85,9 @@ def _inside(manifest: dict, stats: dict) -> list[str]:
         f"- schema version {SCHEMA_VERSION}; code `{manifest['code_version']}`; seed {manifest['seed']}; "
         f"created {manifest['created_utc']}",
     ]
-    if cfg.get("rerender_from"):
+    if collected.get("rerender_from"):
         lines.append(
-            f"- re-rendered from `{cfg['rerender_from']}` (`python -m collect.rerender`): the source's rows, "
+            f"- re-rendered from `{collected['rerender_from']}` (`python -m collect.rerender`): the source's rows, "
             "images, intrinsics and visibility rendered again from its stored states, no physics run"
         )
     return lines

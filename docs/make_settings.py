@@ -150,7 +150,7 @@ def render() -> str:
         "`key=value` only: an old form (`data.inspect DIR`, `--out X`) is refused in one line giving the",
         "new one.",
         "",
-        "Each setting's range (\"valid: ...\") is what its dataclass checks when the config is made",
+        'Each setting\'s range ("valid: ...") is what its dataclass checks when the config is made',
         "(`__post_init__`, `cli.checks`), before a command writes anything: a value outside it is one line",
         "naming it. Relations checked beside the ranges: `rl.train`'s `ppo.num_minibatches` <= `num_envs`",
         "(a minibatch is a group of envs), `total_steps` >= one rollout (`ppo.rollout` x `num_envs`),",

@@ -327,13 +327,13 @@ def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> Evaluated:
     run = Path(cfg.run)
     path = checkpoint.policy_file(run, cfg.rung)
     blob = checkpoint.load(path)
-    train_cfg = blob["config"]
+    trained = blob["config"]
     about = {"policy": str(path.relative_to(run))} | checkpoint.reached(blob)
-    names = {"config": {k: train_cfg.get(k) for k in ("model", "nie", "task", "init_from")}}
+    names = {"config": {k: trained.get(k) for k in ("model", "nie", "task", "init_from")}}
     if blob["policy_config"].get("nie"):
         names["engine"] = (blob["policy_config"].get("nie_config") or {}).get("predictor")
     policy = checkpoint.policy_of(blob, device)
-    return Evaluated(policy, train_cfg["task"]["name"], run, train_cfg["world"], about, names)
+    return Evaluated(policy, trained["task"]["name"], run, trained["world"], about, names)
 
 
 # what an eval file must hold with the same values for another evaluation to replace it (without force):

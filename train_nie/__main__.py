@@ -26,7 +26,7 @@ from train_nie.config import TrainNIEConfig  # (importing it registers the schem
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
 from training.run_folder import RunFolder, check_export, resumable_run
-from training.trainer import require_splits, resumable_trainer
+from training.trainer import fit_stoppably, require_splits, resumable_trainer
 
 # the settings that change what is learnt: a run folder resumes only a run made with the same ones
 RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "nie")
@@ -51,7 +51,7 @@ def _fit(cfg: TrainNIEConfig, run: RunFolder) -> dict:
     tensorboard = TensorBoardLogger(out, name="tensorboard", version="")
     fit = resumable_trainer(run, cfg, "val/loss", "min", loggers=(tensorboard,), deterministic="warn")
     trainer, best, metrics_log = fit.trainer, fit.best, fit.metrics_log
-    trainer.fit(model, dm, ckpt_path=last if resume else None)
+    fit_stoppably(trainer, model, dm, ckpt_path=last if resume else None)
     if not best.best_model_path:  # no epoch ran (e.g. trainer.limit_train_batches=0): nothing to export
         raise UsageError(f"train_nie trained no epoch into {out} (see trainer.* settings): nothing to test or export")
     model = NIEPretraining.load_from_checkpoint(best.best_model_path)

@@ -25,7 +25,7 @@ from train_seg.data import SegmentationData
 from train_seg.module import SegmenterTraining
 from train_seg.report import markdown_table, summarise, write_json
 from training.run_folder import RunFolder, check_export, resumable_run
-from training.trainer import require_splits, resumable_trainer
+from training.trainer import fit_stoppably, require_splits, resumable_trainer
 
 # the settings that change what is learnt: a run folder resumes only a run made with the same ones
 RESULT_KEYS = ("seed", "batch_size", "max_objects", "lr", "weight_decay", "model", "dice_weight", "shuffle_window")
@@ -50,7 +50,7 @@ def _fit(cfg: TrainSegConfig, run: RunFolder) -> dict:
     model = SegmenterTraining(resolution, asdict(cfg.model), cfg.lr, cfg.weight_decay, cfg.dice_weight)
     fit = resumable_trainer(run, cfg, "val/miou", "max")
     trainer, best = fit.trainer, fit.best
-    trainer.fit(model, dm, ckpt_path=last if resume else None)
+    fit_stoppably(trainer, model, dm, ckpt_path=last if resume else None)
     if not best.best_model_path:  # no epoch ran (e.g. trainer.limit_train_batches=0): nothing to export
         raise UsageError(f"train_seg trained no epoch into {out} (see trainer.* settings): nothing to test or export")
     model = SegmenterTraining.load_from_checkpoint(best.best_model_path)

@@ -81,3 +81,14 @@ def require_splits(datasets: dict, data, example: str) -> None:
     for split in ("train", "val"):
         if not len(datasets[split]):
             raise UsageError(f"{data} has no {split} transitions; collect scenes of every split (e.g. {example})")
+
+
+def fit_stoppably(trainer, *args, **kwargs) -> None:
+    """``trainer.fit``; stopped by Ctrl-C or SIGTERM, Lightning saves what it can and exits 1 in its
+    place: the stop goes on as the interrupt it was, for the command's one line ("stopped ...")."""
+    try:
+        trainer.fit(*args, **kwargs)
+    except SystemExit as err:
+        if isinstance(err.__context__, KeyboardInterrupt):
+            raise err.__context__ from None
+        raise
