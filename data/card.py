@@ -33,7 +33,7 @@ def _short_line(short: list) -> str:
 
 def write_card(out: Path, manifest: dict, stats: dict) -> None:
     """``out/README.md``: data/card_template.md filled from the manifest and the statistics."""
-    collected, rows = manifest["config"], manifest["rows"]
+    made, rows = manifest["config"], manifest["rows"]
     fields = {
         "name": out.name,
         "out": str(out),
@@ -56,26 +56,26 @@ def write_card(out: Path, manifest: dict, stats: dict) -> None:
         ),
         "rolled_back": _rolled_back(stats),
         "short": _short_episodes(stats.get("episodes_short_of_objects", [])),
-        "columns": "\n".join(_column_row(f, collected["resolution"]) for f in FIELDS),
-        "command": f"python -m collect scenes={collected['scenes']} episodes_per_scene={collected['episodes_per_scene']} "
-        f"steps_per_episode={collected['steps_per_episode']} resolution={collected['resolution']} seed={collected['seed']}",
+        "columns": "\n".join(_column_row(f, made["resolution"]) for f in FIELDS),
+        "command": f"python -m collect scenes={made['scenes']} episodes_per_scene={made['episodes_per_scene']} "
+        f"steps_per_episode={made['steps_per_episode']} resolution={made['resolution']} seed={made['seed']}",
     }
     write_text_atomic(out / "README.md", Template(TEMPLATE.read_text()).substitute(fields))
 
 
 def _inside(manifest: dict, stats: dict) -> list[str]:
-    collected, rows = manifest["config"], manifest["rows"]
+    made, rows = manifest["config"], manifest["rows"]
     sizes: dict[str, int] = {}
     for shard in manifest["shards"]:
         for fmt, f in shard["files"].items():
             sizes[fmt] = sizes.get(fmt, 0) + f["bytes"]
     lines = [
-        f"- scenes: `{collected['scenes']}`" + (f", split `{collected['split']}` only" if collected["split"] else ""),
-        f"- {stats['episodes']} episodes × {collected['steps_per_episode']} steps = {rows} transitions, "
+        f"- scenes: `{made['scenes']}`" + (f", split `{made['split']}` only" if made["split"] else ""),
+        f"- {stats['episodes']} episodes × {made['steps_per_episode']} steps = {rows} transitions, "
         f"{len(manifest['shards'])} shards",
-        f"- images {collected['resolution']}×{collected['resolution']} (RGB, depth in metres, instance segmentation); "
+        f"- images {made['resolution']}×{made['resolution']} (RGB, depth in metres, instance segmentation); "
         f"intrinsics fx, fy, cx, cy = {_intrinsics(stats)} (measured from the renderer's frames)",
-        f"- {collected['episode']['objects_min']}–{collected['episode']['objects_max']} movable objects per episode, "
+        f"- {made['episode']['objects_min']}–{made['episode']['objects_max']} movable objects per episode, "
         "variants 1–4 in train/val scenes and 5 in test scenes; "
         + _short_line(stats.get("episodes_short_of_objects", [])),
         "- files: "
@@ -85,9 +85,9 @@ def _inside(manifest: dict, stats: dict) -> list[str]:
         f"- schema version {SCHEMA_VERSION}; code `{manifest['code_version']}`; seed {manifest['seed']}; "
         f"created {manifest['created_utc']}",
     ]
-    if collected.get("rerender_from"):
+    if made.get("rerender_from"):
         lines.append(
-            f"- re-rendered from `{collected['rerender_from']}` (`python -m collect.rerender`): the source's rows, "
+            f"- re-rendered from `{made['rerender_from']}` (`python -m collect.rerender`): the source's rows, "
             "images, intrinsics and visibility rendered again from its stored states, no physics run"
         )
     return lines
