@@ -82,6 +82,10 @@ _WHAT_TO_DO = {
 }
 
 
+# raised with a message for the user (e.g. "segmenter=X: no such file; train one with ..."): said as it is
+_SAID_AS_IS = (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError)
+
+
 def note_setting_paths(values: Iterable) -> None:
     """Remember the strings among a command's settings (nested dicts and lists too) as paths it was given."""
     stack = list(values)
@@ -117,8 +121,8 @@ def machine_fault(err: BaseException) -> str | None:
     or None for a bug (an OSError on the code's own files keeps its traceback)."""
     if not isinstance(err, OSError):
         return None
-    if err.errno is None:  # raised by the project with its own message (no path, no errno): said as it is
-        return str(err)
+    if err.errno is None:  # a missing-path error the code raised with its own message (no path, no errno)
+        return str(err) if isinstance(err, _SAID_AS_IS) else None
     path = err.filename if err.filename is not None else err.filename2
     anywhere = err.errno in _ANYWHERE
     if not anywhere and _setting_path(path) is None and _setting_path(err.filename2) is None:

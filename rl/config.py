@@ -95,7 +95,9 @@ class TrainConfig:
         checks.seed("seed", self.seed)
         checks.threads("torch_threads", self.torch_threads)
         checks.whole("diagnostics_every", self.diagnostics_every, 0, why=" (updates; 0: never)")
-        checks.number("checkpoint_every_s", self.checkpoint_every_s, 0, low_open=True, why=" seconds")
+        checks.note("checkpoint_every_s", "> 0 (seconds)")
+        if not (isinstance(self.checkpoint_every_s, (int, float)) and self.checkpoint_every_s > 0):
+            raise UsageError(f"checkpoint_every_s={self.checkpoint_every_s!r}; must be a number of seconds > 0")
         checks.choice("amp", self.amp, AMP)
         rungs = self.eval_at
         if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= self.total_steps for r in rungs):
@@ -147,8 +149,9 @@ class EvalConfig:
 
     def __post_init__(self):
         checks.choice("split", self.split, SPLITS)
-        for key in ("count", "batch", "workers", "max_episode_steps"):
-            checks.whole(key, getattr(self, key), 1)
+        for key, unit in (("count", "episodes"), ("batch", "episodes"), ("workers", "processes")):
+            checks.whole(key, getattr(self, key), 1, why=f" ({unit})")
+        checks.whole("max_episode_steps", self.max_episode_steps, 1)
         checks.whole("videos", self.videos, 0)
         checks.whole("rung", self.rung, 1, null=True, why=" (env steps)")
         checks.seed("seed", self.seed)

@@ -207,6 +207,6 @@ def test_every_writer_of_a_run_folder_refuses_one_in_use(tmp_path, episodes_file
         assert done.returncode == 2 and f"out={out} is in use by pid {os.getpid()}" in done.stderr
     with try_lock(out / ".eval.lock"):
         cfg = OmegaConf.to_container(compose("rl_eval", ["run=random", "task=objplace", f"out={out}"]))
-        cfg |= {"episodes": str(episodes_file), "count": 1, "resolution": RL_RES}
+        cfg |= {"episodes": str(Path(episodes_file).with_name("test.jsonl")), "count": 1, "resolution": RL_RES}
         with pytest.raises(FolderInUse, match=rf"out={out} is in use by pid {os.getpid()}"):
             run_eval(cfg)

@@ -96,7 +96,7 @@ BAD_SETTINGS = [
     ("rl.config.TrainConfig", {"total_steps": 10}, r"total_steps=10 is less than one rollout \(ppo.rollout=30"),
     ("rl.config.TrainConfig", {"num_envs": 2, "ppo": {"num_minibatches": 3}}, "ppo.num_minibatches=3 with num_envs=2"),
     ("rl.config.TrainConfig", {"vector": "threads"}, "vector='threads'; valid: sync, async"),
-    ("rl.config.TrainConfig", {"checkpoint_every_s": 0.0}, "checkpoint_every_s=0.0; must be > 0"),
+    ("rl.config.TrainConfig", {"checkpoint_every_s": 0.0}, "checkpoint_every_s=0.0; must be a number of seconds > 0"),
     ("rl.config.TrainConfig", {"diagnostics_every": -1}, "diagnostics_every=-1; must be an integer >= 0"),
     ("rl.config.TrainConfig", {"eval_at": [10**9]}, "eval_at=.*must be env steps in 1..total_steps"),
     ("rl.config.TrainConfig", {"amp": "fp8"}, "amp='fp8'; valid: none, bf16"),
@@ -341,12 +341,15 @@ def test_a_file_or_a_loop_where_a_folder_belongs_is_one_line(tmp_path, episodes_
 # ---------------------------------------------------------------- Ctrl-C and SIGTERM
 
 
-def _stop_after(args: list[str], signum: int, seconds: float) -> subprocess.CompletedProcess:
+def _stop_after(args: list[str], signum: int, ready) -> subprocess.CompletedProcess:
+    """Run ``python -m args``, stop it with ``signum`` once ``ready()`` holds, and wait for it."""
     process = subprocess.Popen(
         [sys.executable, "-m", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,  # its own group, as a terminal's Ctrl-C reaches every process of the command
     )  # fmt: skip
-    time.sleep(seconds)
+    deadline = time.monotonic() + 300
+    while not ready() and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.5)  # (a loaded machine may take a while to make its first checkpoint)
     os.killpg(process.pid, signum)
     out, err = process.communicate(timeout=120)
     return subprocess.CompletedProcess(args, process.returncode, out, err)
@@ -366,7 +369,7 @@ def test_a_stopped_training_says_so_in_one_line_and_resumes(tmp_path, episodes_f
     out = tmp_path / "run"
     args = ["rl.train", *_train_args(episodes_file, out, f"vector={vector}", "total_steps=200000")]
     args += ["checkpoint_every_s=1", f"hydra.run.dir={tmp_path / 'h'}"]
-    done = _stop_after(args, signum, 12)
+    done = _stop_after(args, signum, lambda: (out / "checkpoint.pt").exists())
     assert (done.returncode, done.stderr) == (code, says + "\n")
     assert (out / "checkpoint.pt").exists()  # what it trained is kept: the rerun goes on from there
 

@@ -504,18 +504,32 @@ def test_zoo_lists_every_model_and_report_builds_the_tables(tmp_path, capsys):
         }
         logits, values, _, _ = policy(obs, policy.initial_state(2), torch.ones(1, 2))
         assert logits.shape == (2, 10) and values.shape == (2,)
-    for run, sr in (("obsnav-rgbd", 0.25), ("obsnav-nie-pretrained", 0.5), ("objplace-cpca", 0.0)):
-        (tmp_path / run).mkdir()
+
+    from omegaconf import OmegaConf
+
+    from cli import compose
+
+    def made(overrides: list[str]) -> dict:  # what rl.eval records of the run it tested
+        config = OmegaConf.to_container(compose("rl_train", overrides), resolve=True)
+        return {k: config[k] for k in ("model", "nie", "task", "init_from")}
+
+    runs = (("rgbd", [], 0.25), ("nie", ["+nie=pretrained"], 0.5), ("cpca", ["model=cpca", "task=objplace"], 0.0))
+    for run, overrides, sr in runs:
+        (tmp_path / run).mkdir()  # (the folder's name says nothing: the file says what it is)
         (tmp_path / run / "eval_test.json").write_text(
-            json.dumps({"overall": {"success": sr, "fdt": 1.5, "spl": sr / 2, "episodes": 4}})
+            json.dumps(
+                {"overall": {"success": sr, "fdt": 1.5, "spl": sr / 2, "episodes": 4}, "config": made(overrides)}
+            )
         )
     text = write_tables(gather(tmp_path, "test"), tmp_path / "report", "test")
     assert "| PPO | 25.0 | 1.500 | 12.5 | 1 |" in text and "NIE (pretrained, frozen)" in text and "CPC|A" in text
     assert (tmp_path / "report" / "table_test.csv").exists()
     # a second seed's folder: means over the two runs, each run's SR in brackets
-    seed1 = tmp_path / "seed1" / "obsnav-rgbd"
+    seed1 = tmp_path / "seed1" / "rgbd"
     seed1.mkdir(parents=True)
-    seed1.joinpath("eval_test.json").write_text(json.dumps({"overall": {"success": 0.75, "fdt": 0.5, "spl": 0.5}}))
+    seed1.joinpath("eval_test.json").write_text(
+        json.dumps({"overall": {"success": 0.75, "fdt": 0.5, "spl": 0.5}, "config": made([])})
+    )
     text = write_tables(gather([tmp_path, tmp_path / "seed1"], "test"), tmp_path / "report2", "test")
     assert "| PPO | 50.0 (25 / 75) | 1.000 | 31.2 | 2 |" in text
 

@@ -128,10 +128,11 @@ def test_train_refuses_a_folder_of_another_run_and_fewer_steps_than_it_holds(tmp
     assert "at update 2/2 (all of them: nothing left to train)" in capsys.readouterr().out
     assert [r["update"] for r in csv.DictReader(open(out / "metrics.csv"))] == ["1", "2"]
     # rl.eval reads the resumable checkpoint as well as the final policy: one format
-    result, _ = rl_eval.run_eval(eval_config(f"run={out}", f"episodes={episodes_file}", "count=1", "videos=0"))
+    test = Path(episodes_file).with_name("test.jsonl")
+    result, _ = rl_eval.run_eval(eval_config(f"run={out}", f"episodes={test}", "count=1", "videos=0"))
     assert result["overall"]["episodes"] == 1
     (out / "policy.pt").unlink()
-    result, _ = rl_eval.run_eval(eval_config(f"run={out}", f"episodes={episodes_file}", "count=1", "videos=0"))
+    result, _ = rl_eval.run_eval(eval_config(f"run={out}", f"episodes={test}", "count=1", "videos=0"))
     assert result["overall"]["episodes"] == 1
 
 

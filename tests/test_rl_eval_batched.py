@@ -6,6 +6,7 @@ these episodes it flips none."""
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 import torch
@@ -91,7 +92,13 @@ def test_rl_eval_with_workers_records_them_and_the_same_episodes(episodes_file, 
     from rl.eval import check_config, run_eval
 
     def config(*settings):
-        base = ["run=random", "task=objplace", f"resolution={RL_RES}", f"episodes={episodes_file}", "count=4"]
+        base = [
+            "run=random",
+            "task=objplace",
+            f"resolution={RL_RES}",
+            f"episodes={Path(episodes_file).with_name('test.jsonl')}",
+            "count=4",
+        ]
         return OmegaConf.to_container(compose("rl_eval", [*base, "max_episode_steps=12", "videos=0", *settings]))
 
     one, _ = run_eval(config(f"out={tmp_path / 'one'}"))

@@ -3,6 +3,7 @@ a long run's first updates a short run's; eval_at keeps the policy at each rung,
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,7 +124,8 @@ def test_eval_at_keeps_the_policy_of_each_rung_and_rl_eval_tests_it(tmp_path, ep
     # each kept policy says how long the training took to reach it
     assert 0 < kept[20]["wall"]["train_s"] < kept[50]["wall"]["train_s"] <= final_blob["wall"]["train_s"]
     assert any(not torch.equal(kept[20]["policy"][k], v) for k, v in final.items())
-    cfg = OmegaConf.to_container(compose("rl_eval", [f"run={out}", f"episodes={episodes_file}", "count=2"]))
+    test = Path(episodes_file).with_name("test.jsonl")
+    cfg = OmegaConf.to_container(compose("rl_eval", [f"run={out}", f"episodes={test}", "count=2"]))
     cfg |= {"videos": 0, "max_episode_steps": 15, "rung": 50}
     result, path = run_eval(cfg)
     assert path == out / "eval_test_step50.json" and json.loads(path.read_text())["rung"] == 50

@@ -1,10 +1,12 @@
 """rl.suite: a declared grid of runs trained, evaluated and recorded; finished runs skipped."""
 
+import functools
 import hashlib
 import io
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,7 +29,12 @@ def suite_config(tmp_path, episodes_file, **overrides):
         "methods": {"rgbd": [], "cpca": ["model=cpca"]},
         "train": [f"episodes={episodes_file}", f"resolution={RES}", "vector=sync", "num_envs=2", "ppo.rollout=10"]
         + ["ppo.epochs=1", "total_steps=20", "max_episode_steps=15", "torch_threads=1", "progress=false"],
-        "eval": [f"episodes={episodes_file}", "count=2", "max_episode_steps=15", "videos=0"],
+        "eval": [
+            f"episodes={Path(episodes_file).with_name('test.jsonl')}",
+            "count=2",
+            "max_episode_steps=15",
+            "videos=0",
+        ],
         "prepare": {},
         "learned_seg": [],
         "segmenter": "checkpoints/seg/segmenter.pt",
@@ -162,7 +169,7 @@ def test_records_made_on_other_episodes_stop_the_suite_before_it_counts_them(tmp
     cfg["suite"]["random_baseline"] = True
     [record] = run_suite(cfg)
     assert json.loads(record.read_text())["episodes_sha256"] == {
-        str(mine / "train.jsonl"): hashlib.sha256((mine / "train.jsonl").read_bytes()).hexdigest()
+        str(mine / f): hashlib.sha256((mine / f).read_bytes()).hexdigest() for f in ("train.jsonl", "test.jsonl")
     }
     original = (mine / "train.jsonl").read_text()
     (mine / "train.jsonl").write_text(original.splitlines(keepends=True)[0])  # the episodes regenerated
@@ -240,10 +247,22 @@ def fake_episodes(successes: dict[str, list[float]]) -> list[dict]:
     ]
 
 
+FAKED = {"rgbd": [], "nie-scratch": ["+nie=scratch"], "nie-pretrained": ["+nie=pretrained"], "cpca": ["model=cpca"]}
+
+
+@functools.cache
+def fake_config(method: str) -> str:
+    """The config a record of ``method`` holds (what its row is named by), as JSON."""
+    if method == "random":
+        return json.dumps({"policy": "random", "task": {"name": "obsnav"}})
+    return json.dumps(OmegaConf.to_container(compose("rl_train", FAKED[method]), resolve=True))
+
+
 def fake_record(method: str, seed: int, successes: dict[str, list[float]]) -> dict:
     curve = [{"global_step": 0, "success": 0.0, "spl": 0.0}, {"global_step": 100, "success": 0.5, "spl": 0.2}]
     episodes = fake_episodes(successes)
-    return {"method": method, "seed": seed, "code_version": "pushnav test", "episodes": episodes, "curve": curve}
+    record = {"method": method, "seed": seed, "code_version": "pushnav test", "episodes": episodes, "curve": curve}
+    return record | {"config": json.loads(fake_config(method))}
 
 
 def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
