@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from cli import UsageError
+from cli import MissingInput, UsageError
 from data.torch_file import load_torch_file
 from nie_models.policy import ActorCritic, PolicyConfig
 
@@ -25,8 +25,16 @@ FORMAT = "pushnav-policy-1"
 FILES = ("policy.pt", "checkpoint.pt")  # what rl.eval looks for in a run, in this order
 
 
-def save(path: Path, policy: ActorCritic, config, training: dict | None = None, wall: dict | None = None) -> None:
-    """``config``: the run's TrainConfig (kept as its plain dict, so that any later code reads it) or dict."""
+def save(
+    path: Path,
+    policy: ActorCritic,
+    config,
+    training: dict | None = None,
+    wall: dict | None = None,
+    reached: dict | None = None,
+) -> None:
+    """``config``: the run's TrainConfig (kept as its plain dict, so that any later code reads it) or dict.
+    ``reached``: the update and env steps of the weights (policy.pt's; a checkpoint's are in ``training``)."""
     from dataclasses import asdict, is_dataclass
 
     from data.atomic import atomic_path
@@ -38,6 +46,8 @@ def save(path: Path, policy: ActorCritic, config, training: dict | None = None, 
         blob["training"] = training
     if wall is not None:
         blob["wall"] = wall
+    if reached is not None:
+        blob["reached"] = reached
     with atomic_path(path) as tmp:
         torch.save(blob, tmp)
 
@@ -59,9 +69,21 @@ def load(path: Path) -> dict:
 def load_policy(path: Path, device: torch.device | str = "cpu") -> tuple[ActorCritic, dict]:
     """The policy a file holds, in eval mode on ``device``, and its run's config."""
     blob = load(path)
+    return policy_of(blob, device), blob["config"]
+
+
+def policy_of(blob: dict, device: torch.device | str = "cpu") -> ActorCritic:
+    """The policy of a loaded policy file, in eval mode on ``device``."""
     policy = ActorCritic(PolicyConfig(**blob["policy_config"]))
     policy.load_state_dict(blob["policy"])
-    return policy.to(device).eval(), blob["config"]
+    return policy.to(device).eval()
+
+
+def reached(blob: dict) -> dict:
+    """The update and env steps a policy file's weights were kept at (None where the file does not say:
+    a policy.pt from before rl.train recorded them)."""
+    held = blob.get("reached") or blob.get("training") or {}
+    return {"update": held.get("update"), "global_step": held.get("global_step")}
 
 
 def policy_file(run: Path, rung: int | None = None) -> Path:
@@ -71,7 +93,7 @@ def policy_file(run: Path, rung: int | None = None) -> Path:
         path = run / "rungs" / f"step{rung}.pt"
         if not path.exists():
             kept = sorted(int(p.stem[4:]) for p in (run / "rungs").glob("step*.pt") if p.stem[4:].isdigit())
-            raise FileNotFoundError(
+            raise MissingInput(
                 f"rung={rung}: {run} kept no policy at {rung} steps (kept: {kept or 'none'}); "
                 f"train it with eval_at=[{rung}]"
             )
@@ -79,4 +101,4 @@ def policy_file(run: Path, rung: int | None = None) -> Path:
     for name in FILES:
         if (run / name).exists():
             return run / name
-    raise FileNotFoundError(f"{run}: no {' or '.join(FILES)}; train with `python -m rl.train out={run}`")
+    raise MissingInput(f"{run}: no {' or '.join(FILES)}; train with `python -m rl.train out={run}`")

@@ -19,15 +19,14 @@ from typing import Any, TypeVar
 
 import torch
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf import MISSING
 
-from cli import UsageError
+from cli import UsageError, checks
 from cli.platform_info import native_bf16
 from nie_models.zoo import ZooModel
 from rl.ppo import PAPER_END_IMITATION, PPOConfig
 from rl.tasks import GenerationConfig, TaskConfig
-from sim.config import MAX_RESOLUTION, WorldConfig
+from sim.config import MAX_RESOLUTION, MIN_RESOLUTION, WorldConfig
 
 VECTORS = ("sync", "async")
 T = TypeVar("T")
@@ -81,8 +80,43 @@ class TrainConfig:
     # updates between gradient diagnostics in metrics.csv (each term's gradient on the encoder and the
     # engine, their cosine, Adam's eps share): two extra backward passes on one minibatch; 0: never
     diagnostics_every: int = 10
+    # train on an episode file of the test split (its episodes are the ones results are tested on): refused
+    # unless this says it is meant
+    train_on_test: bool = False
     ppo: PPOConfig = field(default_factory=PPOConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
+
+    def __post_init__(self):
+        """Every range, and the relations between settings: minibatches <= envs, total_steps >= one rollout."""
+        checks.choice("vector", self.vector, VECTORS)
+        for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every"):
+            checks.whole(key, getattr(self, key), 1)
+        check_resolution(self.resolution)
+        checks.seed("seed", self.seed)
+        checks.threads("torch_threads", self.torch_threads)
+        checks.whole("diagnostics_every", self.diagnostics_every, 0, why=" (updates; 0: never)")
+        checks.note("checkpoint_every_s", "> 0 (seconds)")
+        if not (isinstance(self.checkpoint_every_s, (int, float)) and self.checkpoint_every_s > 0):
+            raise UsageError(f"checkpoint_every_s={self.checkpoint_every_s!r}; must be a number of seconds > 0")
+        checks.choice("amp", self.amp, AMP)
+        rungs = self.eval_at
+        if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= self.total_steps for r in rungs):
+            raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={self.total_steps}")
+        ppo = self.ppo
+        if isinstance(ppo, PPOConfig) and ppo.num_minibatches > self.num_envs:
+            raise UsageError(
+                f"ppo.num_minibatches={ppo.num_minibatches} with num_envs={self.num_envs}: a minibatch is a group of "
+                f"envs (whole sequences), so at most num_envs={self.num_envs} of them"
+            )
+        if isinstance(ppo, PPOConfig) and self.total_steps < ppo.rollout * self.num_envs:
+            raise UsageError(
+                f"total_steps={self.total_steps} is less than one rollout (ppo.rollout={ppo.rollout} x "
+                f"num_envs={self.num_envs} = {ppo.rollout * self.num_envs} env steps); ask for at least that many"
+            )
+
+
+SPLITS = ("train", "val", "test")
+SEGMENTATIONS = ("ground_truth", "learned")  # rl.perception.MODES
 
 
 @dataclass
@@ -110,6 +144,20 @@ class EvalConfig:
     # e.g. 1 when several runs share the cores: batch-1 steps thrash on shared threads
     # (4 episodes beside two training runs on 2 cores: 9.4 s with 1 thread, 16.7 s with 2)
     torch_threads: int | None = None
+    # write over an eval file made by another run or with other settings (count, seed, step limit, ...)
+    force: bool = False
+
+    def __post_init__(self):
+        checks.choice("split", self.split, SPLITS)
+        for key, unit in (("count", "episodes"), ("batch", "episodes"), ("workers", "processes")):
+            checks.whole(key, getattr(self, key), 1, why=f" ({unit})")
+        checks.whole("max_episode_steps", self.max_episode_steps, 1)
+        checks.whole("videos", self.videos, 0)
+        checks.whole("rung", self.rung, 1, null=True, why=" (env steps)")
+        checks.seed("seed", self.seed)
+        checks.threads("torch_threads", self.torch_threads)
+        checks.choice("segmentation", self.segmentation, SEGMENTATIONS)
+        checks.whole("resolution", self.resolution, POLICY_MIN_RESOLUTION, MAX_RESOLUTION)
 
 
 @dataclass
@@ -126,6 +174,17 @@ class EpisodesConfig:
     generation: GenerationConfig = field(default_factory=GenerationConfig)
     progress: bool = True
     workers: int = 1  # processes; the output does not depend on it
+    # replace an episode file made with other settings (another count, seed, scenes, generation)
+    force: bool = False
+
+    def __post_init__(self):
+        checks.choice("split", self.split, SPLITS)
+        checks.whole("count", self.count, 1, null=True, why=" (null: the paper's count for the split)")
+        checks.seed("seed", self.seed)
+        checks.whole("workers", self.workers, 1)
+        checks.whole("resolution", self.resolution, MIN_RESOLUTION, MAX_RESOLUTION)
+        if not isinstance(self.out, str) or not self.out:
+            raise UsageError(f"out={self.out!r}; give a folder, e.g. out=episodes/obsnav")
 
 
 RANDOM = "random"  # the method name of a suite's untrained uniform policy (random_baseline: true)
@@ -140,6 +199,9 @@ class SuiteSpec:
     task: str = MISSING  # obsnav | objplace (every run's task=)
     seeds: list[int] = MISSING
     methods: dict[str, list[str]] = MISSING  # folder name -> rl.train overrides of that method
+    # a method's row name in the tables (kept in its records); a method without one is named from what its
+    # records hold (the model, the nie option, the engine, reward overrides, init_from: report.tables.row_label)
+    labels: dict[str, str] = field(default_factory=dict)
     # methods run with other seeds than `seeds` (e.g. fewer for baselines): method -> its seeds
     method_seeds: dict[str, list[int]] = field(default_factory=dict)
     train: list[str] = MISSING  # rl.train overrides of every run (episodes, total_steps, envs, ...)
@@ -289,6 +351,7 @@ POLICY_MIN_RESOLUTION = 40  # the smallest images the policies' CNNs take (8/4, 
 
 
 def check_resolution(resolution: int) -> None:
+    checks.note("resolution", f"an integer from {POLICY_MIN_RESOLUTION} to {MAX_RESOLUTION}")
     if not POLICY_MIN_RESOLUTION <= resolution <= MAX_RESOLUTION:
         raise UsageError(
             f"resolution={resolution}; must be {POLICY_MIN_RESOLUTION} to {MAX_RESOLUTION} pixels (the policy's CNN "
@@ -305,14 +368,7 @@ def check_seed(seed: int) -> None:
 def as_config(schema: type[T], cfg, command: str) -> T:
     """``schema``'s dataclass from itself, from Hydra's DictConfig, or from its plain dict (a test's, a
     checkpoint's), checked against the schema on the way (a wrong type or unknown key is one line)."""
-    if isinstance(cfg, schema):
-        return cfg
-    node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
-    try:
-        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), node))
-    except OmegaConfBaseException as err:
-        key = f"{err.full_key}: " if getattr(err, "full_key", None) else ""
-        raise UsageError(f"{command} settings: {key}{str(err).strip().splitlines()[0]}") from None
+    return checks.typed(schema, cfg, command)
 
 
 def as_train_config(cfg) -> TrainConfig:
@@ -324,23 +380,8 @@ def as_eval_config(cfg) -> EvalConfig:
 
 
 def check_train_config(cfg: TrainConfig) -> torch.device:
-    """Refuse, in one line naming what is valid, settings that would fail later; returns the device."""
-    if cfg.vector not in VECTORS:
-        raise UsageError(f"vector={cfg.vector!r}; valid: {', '.join(VECTORS)}")
-    for key in ("num_envs", "total_steps", "max_episode_steps", "checkpoint_every"):
-        if getattr(cfg, key) < 1:
-            raise UsageError(f"{key}={getattr(cfg, key)!r}; must be an integer >= 1")
-    check_resolution(cfg.resolution)
-    check_seed(cfg.seed)
-    if cfg.torch_threads is not None and cfg.torch_threads < 1:
-        raise UsageError(f"torch_threads={cfg.torch_threads!r}; must be an integer >= 1, or null")
-    if cfg.diagnostics_every < 0:
-        raise UsageError(f"diagnostics_every={cfg.diagnostics_every!r}; must be updates >= 1, or 0 for never")
-    rungs = cfg.eval_at
-    if any(not isinstance(r, int) or isinstance(r, bool) or not 0 < r <= cfg.total_steps for r in rungs):
-        raise UsageError(f"eval_at={rungs!r}; must be env steps in 1..total_steps={cfg.total_steps}")
-    if not cfg.checkpoint_every_s > 0:
-        raise UsageError(f"checkpoint_every_s={cfg.checkpoint_every_s!r}; must be a number of seconds > 0")
+    """What needs the machine: the device and amp on it, and the world as a whole (its resolution too);
+    every range was checked when the config was made (``TrainConfig.__post_init__``). Returns the device."""
     cfg.world.validate()  # the camera, actions and physics settings, before anything is written
     if cfg.ppo.end_imitation is None:  # the paper's code's choice for the task; the run's config holds the number
         cfg.ppo.end_imitation = PAPER_END_IMITATION[cfg.task.name]

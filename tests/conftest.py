@@ -119,7 +119,7 @@ def episodes_file(tmp_path_factory):
 
     eps = make_episodes("objplace", "kitchen_03", 2000, 4)[:2]  # (seed 2001 gives none)
     folder = tmp_path_factory.mktemp("eps")
-    write(folder, "test", eps, {})
+    write(folder, "test", eps, {"split": "test"})  # train scenes standing in for test ones
     return write(folder, "train", eps, {})
 
 

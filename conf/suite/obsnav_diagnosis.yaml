@@ -1,4 +1,4 @@
-# Why the joint NIE trails PPO (issue 23, item 5): the ladder's recipe (obsnav_ladder: 2,000 train
+# Why the joint NIE trails PPO at 30k: the ladder's recipe (obsnav_ladder: 2,000 train
 # episodes, ppo=paper, 8 envs) at 30k env steps, 3 seeds each. With the recipe's fixed lr horizon a
 # 30k run is the first 30k of a ladder run, so PPO and the joint NIE here equal the ladder's 30k rung.
 # Every run logs its gradient diagnostics at each update (diagnostics_every=1).
@@ -12,6 +12,9 @@ methods:
   nie-own-encoder: [+nie=scratch, model=nie_own_encoder]    # the engine's own encoder
   # pretrained, frozen for the first third, then trained jointly
   nie-thawed: [+nie=thawed, nie.checkpoint=checkpoints/nie/bedrooms_64.pt, nie.unfreeze_at=10000]
+labels:   # the zoo models' own names: each is a variant of the joint NIE
+  nie-detached: NIE, summary detached
+  nie-own-encoder: NIE, own encoder
 random_baseline: false
 train: [episodes=episodes/obsnav_ladder/train.jsonl, ppo=paper, total_steps=30000, max_episode_steps=100,
         num_envs=8, vector=sync, torch_threads=1, progress=false, diagnostics_every=1]

@@ -1,4 +1,4 @@
-# A pilot on the ladder (issue 23): PPO with a cost on a failed End (task.rewards.failed_end: an End
+# A pilot on the ladder: PPO with a cost on a failed End (task.rewards.failed_end: an End
 # away from the target; the paper has no such term), against the early-End collapse (the ladder's PPO
 # seed 1 ended every episode within a few steps until 110k). Everything else is obsnav_ladder's: its
 # episodes, recipe, budget and rungs, so the runs join its records (records_in) and its table compares
@@ -14,6 +14,9 @@ seeds: [0, 1, 2]
 methods:
   rgbd-failed-end: [task.rewards.failed_end=-1.0]       # PPO (failed-end)
   rgbd-failed-end-0.1: [task.rewards.failed_end=-0.1]   # PPO (failed-end-0.1)
+labels:   # one row each beside the ladder's PPO
+  rgbd-failed-end: PPO (failed-end)
+  rgbd-failed-end-0.1: PPO (failed-end-0.1)
 eval_at: [30000, 100000, 150000]
 random_baseline: false
 train: [episodes=episodes/obsnav_ladder/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=100,
