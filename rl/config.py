@@ -24,6 +24,7 @@ from omegaconf import MISSING
 from cli import UsageError, checks
 from cli.platform_info import native_bf16
 from nie_models.zoo import ZooModel
+from rl.planner import PlannerConfig
 from rl.ppo import PAPER_END_IMITATION, PPOConfig
 from rl.tasks import GenerationConfig, TaskConfig
 from sim.config import MAX_RESOLUTION, MIN_RESOLUTION, WorldConfig
@@ -123,10 +124,14 @@ SEGMENTATIONS = ("ground_truth", "learned")  # rl.perception.MODES
 class EvalConfig:
     """Every setting of ``python -m rl.eval`` (conf/rl_eval.yaml composes it)."""
 
-    run: str | None = None  # a folder written by rl.train, or "random"
-    task: TaskConfig = field(default_factory=TaskConfig)  # for run=random only (a trained run knows its task)
-    resolution: int = 64  # for run=random only
-    out: str | None = None  # for run=random only: where to write (default runs/rl/<task>-random)
+    # a folder written by rl.train, "random" (the uniform policy) or "planner" (search over a dynamics
+    # model, no policy: planner.*)
+    run: str | None = None
+    task: TaskConfig = field(default_factory=TaskConfig)  # for run=random|planner only (a trained run knows its task)
+    resolution: int = 64  # for run=random|planner only
+    # for run=random|planner only: where to write (default runs/rl/<task>-random, runs/rl/<task>-planner-<model>)
+    out: str | None = None
+    planner: PlannerConfig = field(default_factory=PlannerConfig)  # for run=planner only (rl.planner)
     split: str = "test"  # the test split by default (never val in its place)
     episodes: str | None = None  # default episodes/<task>/<split>.jsonl
     count: int = 100  # at most this many episodes (in file order)

@@ -18,7 +18,7 @@ import math
 import multiprocessing
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import av
@@ -37,11 +37,46 @@ from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
 from rl.metrics import EPISODE_METRICS, OBJPLACE_METRICS
 from rl.perception import MODES, LearnedMasks
+from rl.planner import Agent, PlannerConfig, make_planner
 from rl.rollout import observe
 from sim.actions import Action
 from sim.draw import top_down
 
 SCALE = 60.0  # pixels per metre in the top-down map
+
+
+UNTRAINED = ("random", "planner")  # run= values that are no trained run's folder
+
+
+class PlannerPolicy:
+    """rl.planner's agents in rl.eval's loop: one per episode in flight, each acting on its own env."""
+
+    nie = True  # the env sends the keypoint inputs: planners read them (and their camera pose)
+
+    def __init__(self, cfg: PlannerConfig, task: str, resolution: int, seed: int = 0):
+        self.cfg, self.seed = cfg, seed
+        self.config = PolicyConfig(resolution=resolution, task=task, nie=True)
+        self.agents: dict[int, Agent] = {}
+
+    def initial_state(self, batch: int) -> torch.Tensor:
+        return torch.zeros(1, batch, 1)
+
+    def start(self, slot: int, env: InteractiveNavEnv, obs: dict, index: int) -> None:
+        if slot not in self.agents:
+            self.agents[slot] = make_planner(self.cfg, env.world.config, self.seed)
+        self.agents[slot].reset(env, obs, index)
+
+    def act(self, slot: int, obs: dict) -> int:
+        return self.agents[slot].act(obs)
+
+    def episode_ms(self, slot: int) -> float:
+        """The mean wall time of a step of the slot's episode so far, in ms (End-by-rule steps included)."""
+        return 1000 * float(np.mean(self.agents[slot].step_seconds))
+
+    def close(self) -> None:
+        for agent in self.agents.values():
+            if hasattr(agent, "close"):
+                agent.close()
 
 
 class RandomPolicy:
@@ -158,6 +193,7 @@ def run_episodes(
     """The episodes ``indices`` of the envs' list, ``len(envs)`` in flight (as :func:`evaluate`);
     returns each one's metrics by its index. Videos of those with an index below ``videos``."""
     device = policy.initial_state(1).device
+    planning = isinstance(policy, PlannerPolicy)  # it acts on each env, no batched forward
     results: dict[int, dict] = {}
     slots: list[_Episode | None] = [None] * len(envs)
     state = policy.initial_state(len(envs))
@@ -171,6 +207,8 @@ def run_episodes(
             obs, _ = envs[i].reset(seed=seed + k, options={"episode": k})
             slots[i] = _Episode(k, obs, episode_generator(seed, k, device), [] if k < videos else None)
             starts[i] = 1.0
+            if planning:
+                policy.start(i, envs[i], obs, k)
 
     for i in range(len(envs)):
         start(i)
@@ -180,6 +218,12 @@ def run_episodes(
             slot.trail.append((a.x, a.y))
             if slot.frames is not None:
                 slot.frames.append(_frame(envs[i], slot.obs, slot.trail, slot.caption()))
+        if planning:
+            for i in active:
+                if _take(envs[i], slots[i], policy.act(i, slots[i].obs), results, video_dir):
+                    results[slots[i].index]["plan_ms"] = policy.episode_ms(i)
+                    start(i)
+            continue
         seen = [slots[i].obs for i in active]
         if masks is not None:
             seen = masks.batch(
@@ -199,16 +243,24 @@ def run_episodes(
                 action = int(logits[j].argmax())
             else:
                 action = int(torch.multinomial(torch.softmax(logits[j].float(), -1), 1, generator=slot.generator))
-            slot.obs, _, term, trunc, info = envs[i].step(action)
-            slot.actions.append(Action(action).name)
-            if term or trunc:
-                results[slot.index] = info["metrics"]
-                if slot.frames is not None and video_dir is not None:
-                    outcome = "success" if info["metrics"]["success"] else "failure"
-                    slot.frames.append(_frame(envs[i], slot.obs, slot.trail, f"{slot.caption()}: {outcome}"))
-                    _write_video(video_dir / f"{envs[i].spec_now.episode_id}.mp4", slot.frames)
+            if _take(envs[i], slot, action, results, video_dir):
                 start(i)
     return results
+
+
+def _take(env: InteractiveNavEnv, slot: _Episode, action: int, results: dict, video_dir: Path | None) -> bool:
+    """Step ``env`` with ``action``; where the episode ends, its metrics into ``results`` (and its video
+    written). Whether it ended."""
+    slot.obs, _, term, trunc, info = env.step(action)
+    slot.actions.append(Action(action).name)
+    if not (term or trunc):
+        return False
+    results[slot.index] = info["metrics"]
+    if slot.frames is not None and video_dir is not None:
+        outcome = "success" if info["metrics"]["success"] else "failure"
+        slot.frames.append(_frame(env, slot.obs, slot.trail, f"{slot.caption()}: {outcome}"))
+        _write_video(video_dir / f"{env.spec_now.episode_id}.mp4", slot.frames)
+    return True
 
 
 @dataclass
@@ -244,6 +296,8 @@ def run_job(job: EvalJob, indices: list[int]) -> dict[int, dict]:
     finally:
         for env in envs:
             env.close()
+        if isinstance(job.policy, PlannerPolicy):
+            job.policy.close()
 
 
 def evaluate_job(job: EvalJob, count: int, workers: int = 1, threads: int = 1) -> dict:
@@ -288,7 +342,7 @@ def check_config(cfg: EvalConfig | dict) -> None:
     cfg = as_eval_config(cfg)
     run = cfg.run
     if not run:
-        raise UsageError("say which run to evaluate: run=runs/rl/<name>, or run=random task=obsnav|objplace")
+        raise UsageError("say which run to evaluate: run=runs/rl/<name>, or run=random|planner task=obsnav|objplace")
     # every range was checked when the config was made (EvalConfig.__post_init__)
     if cfg.workers > 1 and cfg.device != "cpu":
         raise UsageError(f"workers={cfg.workers} is for device=cpu; on {cfg.device} one process batches the episodes")
@@ -296,9 +350,11 @@ def check_config(cfg: EvalConfig | dict) -> None:
         raise UsageError(f"segmentation={cfg.segmentation!r}; valid: {', '.join(MODES)}")
     if cfg.segmentation == "learned" and not Path(cfg.segmenter).exists():
         raise MissingInput(f"segmenter={cfg.segmenter}: no such file; train one with `python -m train_seg data=DIR`")
-    if run != "random" and not any((Path(run) / f).exists() for f in checkpoint.FILES):
+    if run == "planner" and cfg.planner.model == "engine" and not Path(cfg.planner.engine).exists():
+        raise MissingInput(f"planner.engine={cfg.planner.engine}: no such file; train one with `python -m train_nie`")
+    if run not in UNTRAINED and not any((Path(run) / f).exists() for f in checkpoint.FILES):
         runs = trained_runs(Path(run).parent)
-        valid = ", ".join(runs[:8] + ["..."] * (len(runs) > 8) + ["random"])
+        valid = ", ".join(runs[:8] + ["..."] * (len(runs) > 8) + list(UNTRAINED))
         raise MissingInput(f"run={run}: no {' or '.join(checkpoint.FILES)} there; valid runs: {valid}")
 
 
@@ -325,6 +381,12 @@ def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> Evaluated:
         folder = Path(cfg.out or f"runs/rl/{task}-random")
         names = {"config": {"policy": RANDOM, "task": {"name": task}}}
         return Evaluated(policy, task, folder, {}, {"policy": RANDOM, "update": None, "global_step": None}, names)
+    if cfg.run == "planner":
+        task = cfg.task.name
+        policy = PlannerPolicy(cfg.planner, task, cfg.resolution, cfg.seed)
+        folder = Path(cfg.out or f"runs/rl/{task}-planner-{cfg.planner.model}")
+        names = {"config": {"policy": "planner", "task": {"name": task}, "planner": asdict(cfg.planner)}}
+        return Evaluated(policy, task, folder, {}, {"policy": "planner", "update": None, "global_step": None}, names)
     run = Path(cfg.run)
     path = checkpoint.policy_file(run, cfg.rung)
     blob = checkpoint.load(path)
@@ -386,10 +448,10 @@ def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
             f"episodes={path} holds {held} episodes, not {cfg.split}: say split={held} (its results are "
             f"eval_{held}.json), or give the {cfg.split} split's file"
         )
-    if cfg.run == "random" and any((run / f).exists() for f in checkpoint.FILES) and not cfg.force:
+    if cfg.run in UNTRAINED and any((run / f).exists() for f in checkpoint.FILES) and not cfg.force:
         raise UsageError(
-            f"out={run} holds a trained run ({' or '.join(checkpoint.FILES)}): the random policy's results would "
-            "replace its own; give another out=, or force=true"
+            f"out={run} holds a trained run ({' or '.join(checkpoint.FILES)}): the {cfg.run} policy's results "
+            "would replace its own; give another out=, or force=true"
         )
     world = world | {"camera": world.get("camera", {}) | {"resolution": policy.config.resolution}}
     learned = cfg.segmentation == "learned"
@@ -397,12 +459,13 @@ def run_eval(cfg: EvalConfig | dict) -> tuple[dict, Path]:
     job.seed, job.segmenter = cfg.seed, cfg.segmenter if learned else None
     # a world setting the env refuses is refused here, before anything is written
     InteractiveNavEnv(task, episodes, world, cfg.max_episode_steps, shuffle=False, **zoo.needs(policy.config)).close()
-    about = target.about | {"kind": RANDOM if cfg.run == "random" else "trained", "episodes_sha256": sha256_of(path)}
+    kind = cfg.run if cfg.run in UNTRAINED else "trained"
+    about = target.about | {"kind": kind, "episodes_sha256": sha256_of(path)}
     out = run / result_name(cfg, about)
     check_replaceable(out, _identity(cfg, path, about), cfg.force)  # before a minute of evaluation
     run.mkdir(parents=True, exist_ok=True)  # only now: a refused setting writes nothing
     # one evaluation writing into a folder at a time (its own lock: a run still training may be tested)
-    with own_folder(run, "run" if cfg.run != "random" else "out", lock=".eval.lock", clean=False):
+    with own_folder(run, "run" if cfg.run not in UNTRAINED else "out", lock=".eval.lock", clean=False):
         check_replaceable(out, _identity(cfg, path, about), cfg.force)  # (another may have written meanwhile)
         return _evaluate_into(cfg, job, run, path, out, about | target.names)
 
@@ -442,6 +505,10 @@ def _evaluate_into(cfg: EvalConfig, job: EvalJob, run: Path, path, out: Path, ab
     batch = min(cfg.batch, -(-min(cfg.count, len(job.episodes)) // workers))
     result |= {"run": str(run), "batch": batch, "workers": workers} | _identity(cfg, path, about)
     result["platform"] = platform_info()
+    if isinstance(job.policy, PlannerPolicy):  # what searched, and what a step of it cost
+        ms = [e["plan_ms"] for e in result["episodes"]]
+        steps = [e["steps"] for e in result["episodes"]]
+        result["planner"] = asdict(cfg.planner) | {"step_ms": float(np.average(ms, weights=steps))}
     write_json_atomic(out, result)  # a killed eval leaves no half file that looks whole
     return result, out
 
@@ -466,7 +533,7 @@ def _eval_job(cfg: EvalConfig) -> None:
         print(f"wrote {path} and {cfg.videos} videos in {path.parent / 'videos'}")
 
 
-RANDOM_ONLY = ("task", "resolution", "out")  # settings of run=random: a trained run has its own
+RANDOM_ONLY = ("task", "resolution", "out")  # settings of run=random|planner: a trained run has its own
 
 
 def _check_argv(argv: list[str]) -> list[str]:
@@ -474,9 +541,9 @@ def _check_argv(argv: list[str]) -> list[str]:
     its task and size, and writes into its own folder): refused in one line."""
     run = next((a.partition("=")[2] for a in argv if a.startswith("run=")), None)
     given = [a.partition("=")[0] for a in argv if a.partition("=")[0].lstrip("+") in RANDOM_ONLY]
-    if run not in (None, "random") and given:
+    if run not in (None, *UNTRAINED) and given:
         fail(
-            f"{given[0]}= is for run=random only: {run} was trained with its own (rl.eval tests it as trained "
+            f"{given[0]}= is for run=random|planner only: {run} was trained with its own (rl.eval tests it as trained "
             "and writes into its folder); drop it"
         )
     return argv

@@ -564,10 +564,11 @@ def make_record(cfg: SuiteConfig, method: str, seed: int, folder: Path, seconds:
     }
 
 
-def row_fields(cfg: dict, method: str, policy: dict) -> dict:
+def row_fields(cfg: SuiteConfig, method: str, policy: dict) -> dict:
     """What the report names the record's row by (report.tables.row_label): the suite's ``labels:`` entry
     for the method, and the engine the policy really used (a loaded one keeps its own predictor)."""
-    fields = {"label": cfg["suite"].get("labels", {}).get(method)} if cfg["suite"].get("labels", {}).get(method) else {}
+    label = (cfg.suite.labels or {}).get(method)
+    fields = {"label": label} if label else {}
     nie = (policy.get("policy_config") or {}).get("nie") and (policy["policy_config"].get("nie_config") or {})
     return fields | ({"engine": nie.get("predictor")} if nie else {})
 

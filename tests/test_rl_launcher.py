@@ -29,6 +29,10 @@ TRAIN += ["max_episode_steps=15", "torch_threads=1", "progress=false", "checkpoi
 VOLATILE = ("seconds", "phases_s", "train_s", "invocations", "launcher", "job_id", "job_starts")
 
 
+def split_file_of_test(train_file) -> str:
+    return str(train_file).replace("train.jsonl", "test.jsonl")
+
+
 def suite_cfg(tmp_path, episodes_file, *overrides, seeds=(0,), total_steps=None) -> dict:
     cfg = OmegaConf.to_container(
         compose("rl_suite", [f"runs={tmp_path / 'runs'}", f"results={tmp_path / 'res'}", *overrides])
@@ -42,7 +46,14 @@ def suite_cfg(tmp_path, episodes_file, *overrides, seeds=(0,), total_steps=None)
         "seeds": list(seeds),
         "methods": {"rgbd": []},
         "train": train,
-        "eval": [f"episodes={episodes_file}", "count=2", "max_episode_steps=15", "videos=0", "torch_threads=1"],
+        # the test split's file beside it (the same episodes): rl.eval checks the split
+        "eval": [
+            f"episodes={split_file_of_test(episodes_file)}",
+            "count=2",
+            "max_episode_steps=15",
+            "videos=0",
+            "torch_threads=1",
+        ],
     }
     return cfg
 
