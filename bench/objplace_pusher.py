@@ -37,6 +37,7 @@ episode's metrics and the platform as JSON (the format of
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -228,11 +229,18 @@ def main() -> None:
     env = InteractiveNavEnv("objplace", args.episodes, world, args.max_steps, shuffle=False)
     count = min(args.count, len(env.episodes))
     start = time.perf_counter()
-    episodes = []
+    # Episodes done so far are kept one per line beside --out, so a killed run goes on where it stopped.
+    partial = args.out.with_name(args.out.name + ".partial.jsonl") if args.out else None
+    episodes = [json.loads(line) for line in partial.read_text().splitlines()] if partial and partial.exists() else []
+    if episodes:
+        print(f"{partial}: going on after {len(episodes)} episodes")
     try:
-        for k in range(count):
+        for k in range(len(episodes), count):
             episodes.append(pusher_episode(env, k, args.depth))
             m = episodes[-1]
+            if partial:
+                with partial.open("a") as f:
+                    f.write(json.dumps(m, default=float) + "\n")
             if args.verbose:
                 print(f"{k} {m['episode_id']}: success {m['success']:.0f}, fdt {m['fdt']:.2f}, steps {m['steps']}")
     finally:
@@ -267,6 +275,7 @@ def main() -> None:
                 "platform": platform_info(),
             },
         )
+        partial.unlink(missing_ok=True)
         print(f"wrote {args.out}")
 
 

@@ -199,7 +199,7 @@ def test_eval_refuses_an_unknown_run_naming_the_valid_ones(tmp_path):
     line = refused(rl_eval.run_eval, eval_config(f"run={tmp_path / 'obsnav-rgb'}"))
     assert line == (
         f"error: run={tmp_path / 'obsnav-rgb'}: no policy.pt or checkpoint.pt there; "
-        f"valid runs: {tmp_path / 'obsnav-rgbd'}, random"
+        f"valid runs: {tmp_path / 'obsnav-rgbd'}, random, planner"
     )
     refused(rl_eval.run_eval, eval_config("run=random", f"out={out}", f"episodes={tmp_path / 'none.jsonl'}"))
     line = refused(rl_eval.run_eval, eval_config("run=random", f"out={out}", "device=cuda:x"))
