@@ -11,6 +11,12 @@ slots for each action and summarises each action in 64 numbers: 10 x 64 =
 benchmark's (``nie_models.predictors``: displacement, rigid pose, relational);
 the encoding into the policy's features stays the same.
 
+``NIEConfig.ego_exact`` wraps any of them into the engine exact where nothing is
+pushed, "NIE (ego-exact)": the camera's motion under each action is computed from
+the camera's pitch (``nie_models.ego``), not learnt, and the predictor only says
+what a push adds on top of it (see :meth:`NeuralInteractionEngine.ego_outputs`).
+It takes the camera pose as one more input (``camera_pose``, world-from-camera).
+
 Shapes: B batch, C = 20 categories, A = 10 actions, K = 8 keypoints.
 """
 
@@ -23,6 +29,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cli import UsageError
+from nie_models import ego
 from nie_models.keypoints import NUM_KEYPOINTS
 from nie_models.predictors import PREDICTORS
 from sim.actions import PUSH_DIRECTIONS, Action
@@ -44,6 +51,10 @@ class NIEConfig:
     # how keypoints are predicted: "affine" (the paper's 3x4 transform per slot and action) or one of
     # nie_models.predictors' ("displacement", "rigid", "relational"); encode() is the same for all
     predictor: str = "affine"
+    # "NIE (ego-exact)": the camera's motion under each action computed from its pitch (nie_models.ego), the
+    # predictor above run in the levelled frame for what a push adds to it, a learnt choice of the pushed slot
+    # and of a refused MoveAhead; predict() then needs camera_pose (B,4,4) world-from-camera
+    ego_exact: bool = False
 
 
 IDENTITY_3X4 = torch.tensor([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0]])
@@ -67,6 +78,9 @@ class NeuralInteractionEngine(nn.Module):
         self.attention = nn.MultiheadAttention(token, cfg.heads, batch_first=True)
         self.summary = nn.Sequential(nn.Linear(token, cfg.summary_dim), nn.ReLU())
         self.out_dim = NUM_ACTIONS * cfg.summary_dim
+        if cfg.ego_exact:  # made last: the other engines' modules get the weights a seed gave them before
+            self.push_selection = ego.PushSelection(cfg.embed_dim)
+            self.refusal = ego.RefusalHead(cfg.embed_dim, cfg.visual_dim if cfg.use_visual else 0)
 
     def _build_affine(self, cfg: NIEConfig) -> None:
         """The paper's predictor (its modules made in this order, so a seed gives the same weights)."""
@@ -88,10 +102,74 @@ class NeuralInteractionEngine(nn.Module):
         with torch.no_grad():
             self.affine[-1].bias.copy_(IDENTITY_3X4.flatten())
 
-    def predict(self, keypoints: torch.Tensor, mask: torch.Tensor, visual: torch.Tensor | None = None) -> torch.Tensor:
+    @property
+    def needs_camera(self) -> bool:
+        """True when :meth:`predict` needs ``camera_pose`` (the ego-exact engine)."""
+        return self.config.ego_exact
+
+    def predict(
+        self,
+        keypoints: torch.Tensor,
+        mask: torch.Tensor,
+        visual: torch.Tensor | None = None,
+        camera_pose: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3), zero where
-        a slot is unobserved. The affine predictor treats each slot on its own, so it runs on the
-        observed slots only (``observed_slots``) and scatters their predictions back."""
+        a slot is unobserved. ``camera_pose`` (B,4,4) world-from-camera before the action: what the
+        ego-exact engine needs (the others ignore it)."""
+        if self.config.ego_exact:
+            return self.ego_outputs(keypoints, mask, visual, camera_pose)["predicted"]
+        return self._predict_objects(keypoints, mask, visual)
+
+    def ego_outputs(
+        self,
+        keypoints: torch.Tensor,
+        mask: torch.Tensor,
+        visual: torch.Tensor | None = None,
+        camera_pose: torch.Tensor | None = None,
+    ) -> dict:
+        """The ego-exact engine's prediction and what it is made of.
+
+        With the camera's pitch h (from ``camera_pose``) every action's camera motion T_a(h) is known
+        (``ego.commanded_motion``). An object that does not move is seen after action a at T_a X: that
+        is the prediction for every navigation action and End, computed, not learnt. Two things are
+        learnt on top: whether the world refuses a MoveAhead (``refusal_logit`` > 0: then the camera
+        does not move and the prediction is X itself), and, for a push (the camera still), how the
+        pushed object moves. The latter is the configured predictor's (``predictor``), run on the
+        keypoints in the levelled frame (the camera pitched to 0: a push moves objects along the
+        floor plane there whatever the pitch), taken back to the camera frame, and weighted by
+        ``push_weight``, a softmax over the observed slots of which one the push reaches:
+        X + w_c (M_a X - X).
+
+        Returns ``predicted`` (B,C,A,K,3), ``refusal_logit`` (B,) and ``push_weight`` (B,C)."""
+        if camera_pose is None:
+            raise UsageError("this NIE is ego-exact (nie.ego_exact=true); pass camera_pose=(B, 4, 4) world-from-camera")
+        mask_f = mask.to(keypoints.dtype)
+        horizon = ego.horizon_of(camera_pose).to(keypoints.device)
+        level = ego.levelling(horizon).to(keypoints.dtype)  # B,3,3 levelled-from-camera
+        levelled = torch.einsum("bij,bckj->bcki", level, keypoints) * mask_f[..., None, None]
+        objects = self._predict_objects(levelled, mask_f, visual)  # B,C,A,K,3 in the levelled frame
+        moved = torch.einsum("bji,bcakj->bcaki", level, objects)  # back to the camera frame
+        weight = self.push_selection(levelled, mask.bool())  # B,C
+        logit = self.refusal(levelled, mask.bool(), visual, horizon)  # B
+        motion = ego.commanded_motion(horizon)  # B,A,4,4 float64
+        still = torch.eye(4, dtype=motion.dtype, device=motion.device)
+        ahead = int(Action.MoveAhead)
+        motion[:, ahead] = torch.where((logit > 0)[:, None, None], still, motion[:, ahead])
+        predicted = ego.apply(motion[:, None, :, None], keypoints[:, :, None])  # B,C,A,K,3
+        push = PUSH_ACTIONS.to(keypoints.device)
+        delta = (moved[:, :, push] - keypoints[:, :, None]) * weight[:, :, None, None, None]
+        predicted[:, :, push] = predicted[:, :, push] + delta  # the camera does not move on a push
+        return {
+            "predicted": predicted * mask_f[:, :, None, None, None],
+            "refusal_logit": logit,
+            "push_weight": weight,
+        }
+
+    def _predict_objects(self, keypoints: torch.Tensor, mask: torch.Tensor, visual: torch.Tensor | None):
+        """The configured predictor's keypoints after every action (the affine one's, or ``self.head``'s).
+        The affine predictor treats each slot on its own, so it runs on the observed slots only
+        (``observed_slots``) and scatters their predictions back."""
         if self.head is not None:
             return self.head(keypoints, mask, visual) * mask[:, :, None, None, None]
         b = keypoints.shape[0]
@@ -161,10 +239,10 @@ class NeuralInteractionEngine(nn.Module):
         pooled = att.out_proj(pooled)  # = the average of the projected outputs when a slot is observed
         return self.summary(pooled).reshape(b, -1) * any_obs.reshape(b, NUM_ACTIONS)[:, :1]
 
-    def forward(self, keypoints, mask, visual=None) -> tuple[torch.Tensor, torch.Tensor]:
-        """Returns (predicted keypoints (B,C,A,K,3), features (B, 640))."""
+    def forward(self, keypoints, mask, visual=None, camera_pose=None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns (predicted keypoints (B,C,A,K,3), features (B, 640)); ``camera_pose`` as for ``predict``."""
         mask = mask.to(keypoints.dtype)
-        predicted = self.predict(keypoints, mask, visual)
+        predicted = self.predict(keypoints, mask, visual, camera_pose)
         return predicted, self.encode(keypoints, predicted, mask.bool())
 
 

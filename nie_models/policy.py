@@ -95,6 +95,7 @@ class ActorCritic(nn.Module):
         keys = ["rgb", "depth", "goal"]
         keys += ["category"] * (self.config.task == "objplace") + ["segmentation"] * self.config.segmentation
         keys += ["keypoints", "keypoint_mask"] * (self.nie is not None)
+        keys += ["camera_pose"] * (self.nie is not None and self.nie.needs_camera)  # the ego-exact engine's
         return tuple(keys)
 
     def initial_state(self, batch: int) -> torch.Tensor:
@@ -124,7 +125,8 @@ class ActorCritic(nn.Module):
                 nie_visual = None
                 if self.nie.config.use_visual:
                     nie_visual = self.nie_encoder(rgb, depth) if self.nie_encoder is not None else visual
-                predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual)
+                camera = obs["camera_pose"] if self.nie.needs_camera else None  # world-from-camera (ego-exact)
+                predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual, camera)
                 aux["nie_predicted"] = predicted
             aux["nie_summary"] = summary
             parts.append(summary.detach() if self.config.nie_detach_summary else summary)

@@ -55,3 +55,22 @@ def pushed_slots(pushed_categories, device) -> torch.Tensor:
     """(B,) the category slot of each env's pushed object, -1 where nothing was pushed."""
     slots = [CATEGORIES.index(c) if c else -1 for c in pushed_categories]
     return torch.as_tensor(np.array(slots, dtype=np.int64), device=device)
+
+
+def engine_inputs(obs: dict, encoder=None) -> dict:
+    """What an engine's ``predict`` takes, from a batch of env observations as tensors (``rl.rollout.observe``
+    with keypoints, or raw with the keypoint inputs): ``keypoints`` (B,20,8,3), ``mask`` (B,20), ``visual``
+    (``encoder(rgb, depth)``, the engine's visual encoder; None without one) and ``camera_pose`` (B,4,4)
+    world-from-camera. For a planner: ``nie_models.imagine.predict_after(engine, **engine_inputs(obs, enc),
+    action=...)``."""
+    if "keypoints" not in obs:
+        obs = add_keypoints(dict(obs))
+    visual = None
+    if encoder is not None:
+        visual = encoder(obs["rgb"].permute(0, 3, 1, 2), obs["depth"].permute(0, 3, 1, 2))
+    return {
+        "keypoints": obs["keypoints"].float(),
+        "mask": obs["keypoint_mask"].bool(),
+        "visual": visual,
+        "camera_pose": obs["camera_pose"],
+    }

@@ -101,6 +101,13 @@ def _leaderboard() -> dict[str, BenchmarkModel]:
             "no image; one round of messages between observed slots per action, a displacement per keypoint out",
             ["nie.predictor=relational", "nie.use_visual=false"],
         ),
+        "ego_exact": (
+            "NIE (ego-exact)",
+            "the camera's motion computed from its pitch, not learnt (navigation exact unless a MoveAhead is "
+            "refused, which it learns); the NIE's affine predictor, in the levelled frame, only for what a push "
+            "adds, weighted by a learnt choice of the pushed slot",
+            ["nie.ego_exact=true"],
+        ),
     }
     return {name: BenchmarkModel(label, about, train) for name, (label, about, train) in entries.items()}
 

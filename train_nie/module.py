@@ -12,10 +12,11 @@ from dataclasses import asdict
 
 import lightning as L
 import torch
+import torch.nn.functional as F
 
 from nie_models.checkpoint import FORMAT, load_nie
 from nie_models.encoders import VisualEncoder
-from nie_models.keypoints import egomotion_keypoints, extract_keypoints, target_keypoints
+from nie_models.keypoints import NUM_KEYPOINTS, egomotion_keypoints, extract_keypoints, target_keypoints
 from nie_models.nie import NeuralInteractionEngine, NIEConfig, nie_loss
 
 NAV_ACTIONS = (0, 1, 2, 3, 4)
@@ -27,6 +28,28 @@ def pushed_category(batch: dict) -> torch.Tensor:
     idx = batch["pushed_index"]
     cat = batch["object_category"].gather(1, idx.clamp(min=0)[:, None])[:, 0]
     return torch.where(idx >= 0, cat, torch.full_like(cat, -1))
+
+
+def ego_exact_loss(outputs: dict, prepared: dict, camera_after: torch.Tensor) -> dict:
+    """The ego-exact engine's training loss: {"loss", "all_slots", "refusal"}, each (value, count).
+
+    - ``all_slots``: the L1 of the executed action over every observed slot (for a push the objects it
+      does not reach too, which stay where they are: that is how ``push_weight`` learns which slot a push
+      reaches; the open-loop benchmark counts them all);
+    - ``refusal``: binary cross-entropy of ``refusal_logit`` on the MoveAheads, the label being whether the
+      camera stayed put (its translation moved less than a micrometre);
+    - ``loss`` = all_slots + refusal.
+    """
+    predicted, action, mask = outputs["predicted"], prepared["action"], prepared["mask"]
+    chosen = predicted[torch.arange(len(action), device=action.device), :, action]  # B,C,K,3
+    err = (chosen - prepared["target"]).abs().sum(dim=(2, 3))  # B,C
+    n = mask.sum()
+    all_slots = (err * mask).sum() / (n.clamp(min=1) * NUM_KEYPOINTS * 3)
+    ahead = action == 0
+    stayed = (camera_after[:, :3, 3] - prepared["camera"][:, :3, 3]).norm(dim=-1) < 1e-6
+    bce = F.binary_cross_entropy_with_logits(outputs["refusal_logit"], stayed.to(chosen.dtype), reduction="none")
+    refusal = (bce * ahead).sum() / ahead.sum().clamp(min=1)
+    return {"loss": (all_slots + refusal, n), "all_slots": (all_slots, n), "refusal": (refusal, ahead.sum())}
 
 
 class NIEPretraining(L.LightningModule):
@@ -49,19 +72,31 @@ class NIEPretraining(L.LightningModule):
             "egomotion": egomotion_keypoints(batch, kp),
             "pushed_category": pushed_category(batch),
             "action": batch["action"],
+            "camera": batch["camera_before"],  # world-from-camera: what the ego-exact engine takes
         }
 
     def forward(self, batch: dict, prepared: dict) -> tuple[torch.Tensor, torch.Tensor]:
         visual = self.encoder(batch["rgb"], batch["depth"]) if self.encoder is not None else None
-        return self.nie(prepared["keypoints"], prepared["mask"], visual)
+        return self.nie(prepared["keypoints"], prepared["mask"], visual, prepared["camera"])
 
     def _losses(self, batch: dict, references: bool = True) -> dict:
         """{name: (mean L1 per coordinate, counted slots)}: the loss, and with
-        ``references`` the static and ego-motion predictors and per action group."""
+        ``references`` the static and ego-motion predictors and per action group.
+
+        The ego-exact engine's loss is :func:`ego_exact_loss` (every observed slot, and its refusal
+        term); ``l1`` is then the L1 the others are trained and compared on."""
         p = self.prepare(batch)
-        predicted, _ = self(batch, p)
+        if self.nie_config.ego_exact:
+            visual = self.encoder(batch["rgb"], batch["depth"]) if self.encoder is not None else None
+            outputs = self.nie.ego_outputs(p["keypoints"], p["mask"], visual, p["camera"])
+            predicted = outputs["predicted"]
+        else:
+            predicted, _ = self(batch, p)
         args = (p["mask"], p["action"], p["pushed_category"])
         out = {"loss": nie_loss(predicted, p["target"], *args)}
+        if self.nie_config.ego_exact:
+            out["l1"] = out["loss"]
+            out |= ego_exact_loss(outputs, p, batch["camera_after"])
         if not references:
             return out
         with torch.no_grad():

@@ -55,7 +55,8 @@ def rollout_errors(module: NIEPretraining, dataset: TransitionDataset, steps: in
         for k in range(1, steps + 1):
             row = rows[k - 1]
             visual = module.encoder(row["rgb"], row["depth"]) if module.encoder is not None else None
-            predicted, _ = module.nie(carried, mask, visual)
+            # the camera pose before step k (the ego-exact engine takes its pitch; the others ignore it)
+            predicted, _ = module.nie(carried, mask, visual, row["camera_before"])
             carried = predicted[torch.arange(len(first)), :, row["action"]] * mask[..., None, None]
             window = rows[0] | {"pose_after": row["pose_after"], "camera_after": row["camera_after"]}
             target = target_keypoints(window, kp)
