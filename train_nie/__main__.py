@@ -17,9 +17,10 @@ import torch
 from lightning.pytorch.loggers import TensorBoardLogger
 
 import train_nie.config  # noqa: F401  (registers the schema conf/train_nie.yaml composes)
-from cli import hydra_command
+from cli import UsageError, hydra_command
 from data.atomic import atomic_path, write_json_atomic
 from data.dataset import TransitionDataModule
+from nie_models import ego
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
 from training.run_folder import RunFolder, resumable_run
@@ -39,6 +40,8 @@ def _fit(cfg: dict, run: RunFolder) -> dict:
     dm = TransitionDataModule(data, cfg["batch_size"], cfg["num_workers"], cfg["max_objects"], cfg["seed"])
     dm.setup()
     require_splits(dm.datasets, data, example="scenes=kitchens")
+    if cfg["nie"].get("ego_exact"):
+        require_ego_geometry(manifest, data)
     model = NIEPretraining(manifest["config"]["resolution"], cfg["nie"], cfg["lr"], cfg["weight_decay"])
     tensorboard = TensorBoardLogger(out, name="tensorboard", version="")
     fit = resumable_trainer(run, cfg, "val/loss", "min", loggers=(tensorboard,), deterministic="warn")
@@ -60,6 +63,17 @@ def _fit(cfg: dict, run: RunFolder) -> dict:
             with atomic_path(path) as tmp:  # a killed export leaves the old file, never a torn one
                 torch.save(export, tmp)
     return metrics
+
+
+def require_ego_geometry(manifest: dict, data) -> None:
+    """The ego-exact engine computes the camera's motion with sim.config.ActionConfig's geometry: refuse a
+    dataset collected with other moves, looks or pitch limits."""
+    actions = manifest["config"].get("world", {}).get("actions", {})
+    if ego.EgoGeometry.of(actions) != ego.GEOMETRY:
+        raise UsageError(
+            f"{data}: collected with actions {ego.EgoGeometry.of(actions)}; nie.ego_exact=true computes the "
+            f"camera's motion for {ego.GEOMETRY} only"
+        )
 
 
 def _train(config: dict) -> None:

@@ -30,6 +30,9 @@ def pushed_category(batch: dict) -> torch.Tensor:
     return torch.where(idx >= 0, cat, torch.full_like(cat, -1))
 
 
+REFUSAL_WEIGHT = 1.0  # of the refusal term in the ego-exact engine's loss
+
+
 def ego_exact_loss(outputs: dict, prepared: dict, camera_after: torch.Tensor) -> dict:
     """The ego-exact engine's training loss: {"loss", "all_slots", "refusal"}, each (value, count).
 
@@ -38,7 +41,7 @@ def ego_exact_loss(outputs: dict, prepared: dict, camera_after: torch.Tensor) ->
       reaches; the open-loop benchmark counts them all);
     - ``refusal``: binary cross-entropy of ``refusal_logit`` on the MoveAheads, the label being whether the
       camera stayed put (its translation moved less than a micrometre);
-    - ``loss`` = all_slots + refusal.
+    - ``loss`` = all_slots + REFUSAL_WEIGHT * refusal.
     """
     predicted, action, mask = outputs["predicted"], prepared["action"], prepared["mask"]
     chosen = predicted[torch.arange(len(action), device=action.device), :, action]  # B,C,K,3
@@ -49,7 +52,8 @@ def ego_exact_loss(outputs: dict, prepared: dict, camera_after: torch.Tensor) ->
     stayed = (camera_after[:, :3, 3] - prepared["camera"][:, :3, 3]).norm(dim=-1) < 1e-6
     bce = F.binary_cross_entropy_with_logits(outputs["refusal_logit"], stayed.to(chosen.dtype), reduction="none")
     refusal = (bce * ahead).sum() / ahead.sum().clamp(min=1)
-    return {"loss": (all_slots + refusal, n), "all_slots": (all_slots, n), "refusal": (refusal, ahead.sum())}
+    loss = all_slots + REFUSAL_WEIGHT * refusal
+    return {"loss": (loss, n), "all_slots": (all_slots, n), "refusal": (refusal, ahead.sum())}
 
 
 class NIEPretraining(L.LightningModule):
