@@ -145,6 +145,48 @@ def camera_after(camera_pose: torch.Tensor, action: torch.Tensor, moved: torch.T
     return pose @ inverse
 
 
+# ------------------------------------------------------------------- the scene ahead, from depth
+CORRIDOR_M = 0.3  # half-width of the corridor ahead (the agent's radius is 0.2 m)
+FAR_M = 3.0  # distances are capped here; "nothing seen" reads as this far
+AHEAD_FEATURES = 4
+UNMEASURED = torch.tensor([FAR_M, FAR_M, 0.0, 1.0])  # no scene points given: nothing seen, and a flag
+
+
+def depth_points(depth: torch.Tensor, intrinsics: torch.Tensor, stride: int = 2) -> torch.Tensor:
+    """Depth (B,H,W) or (B,1,H,W) metres, intrinsics (B,4) fx, fy, cx, cy -> (B,N,3) camera-frame points of
+    every ``stride``-th pixel in both directions (``nie_models.keypoints.backproject``'s convention)."""
+    depth = depth.reshape(depth.shape[0], *depth.shape[-2:])[:, ::stride, ::stride].double()
+    b, h, w = depth.shape
+    v, u = torch.meshgrid(
+        torch.arange(0, h * stride, stride, device=depth.device),
+        torch.arange(0, w * stride, stride, device=depth.device),
+        indexing="ij",
+    )
+    k = intrinsics.double().reshape(b, 1, 1, 4)
+    x = (u - k[..., 2]) * depth / k[..., 0]
+    y = (v - k[..., 3]) * depth / k[..., 1]
+    return torch.stack([x, y, depth], -1).reshape(b, -1, 3).float()
+
+
+def free_ahead(points: torch.Tensor, camera_pose: torch.Tensor) -> torch.Tensor:
+    """(B,N,3) camera-frame scene points, (B,4,4) world-from-camera -> (B, AHEAD_FEATURES): in the corridor
+    ahead of the agent (levelled frame, |x| < CORRIDOR_M), the forward distance of the nearest obstacle point
+    (higher than 3 cm above the floor, below the camera), of the nearest floor point seen, the share of
+    obstacle points among those within 0.5 m ahead, and 0 (measured; ``UNMEASURED`` has 1)."""
+    horizon = horizon_of(camera_pose)
+    lev = (levelling(horizon).to(points.dtype) @ points.transpose(1, 2)).transpose(1, 2)  # B,N,3
+    height = camera_pose[:, None, 2, 3].to(points.dtype) - lev[..., 1]
+    ahead = (lev[..., 0].abs() < CORRIDOR_M) & (lev[..., 2] > 0.0)
+    obstacle = ahead & (height > 0.03) & (height < camera_pose[:, None, 2, 3].to(points.dtype) - 0.05)
+    floor = ahead & (height.abs() <= 0.03)
+    far = torch.full_like(lev[..., 2], FAR_M)
+    nearest_obstacle = torch.where(obstacle, lev[..., 2], far).amin(1).clamp(max=FAR_M)
+    nearest_floor = torch.where(floor, lev[..., 2], far).amin(1).clamp(max=FAR_M)
+    near = ahead & (lev[..., 2] < 0.5)
+    share = (obstacle & near).sum(1) / near.sum(1).clamp(min=1)
+    return torch.stack([nearest_obstacle, nearest_floor, share.to(points.dtype), torch.zeros_like(share)], -1)
+
+
 # --------------------------------------------------------------- learnt parts of the ego-exact engine
 class PushSelection(nn.Module):
     """Which observed slot a push reaches: a softmax over the observed slots of a learnt score.
@@ -166,10 +208,14 @@ class PushSelection(nn.Module):
         nn.init.zeros_(self.out.bias)
         self.per_metre = nn.Parameter(torch.tensor(-10.0))
 
-    def forward(self, levelled: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    def forward(self, levelled: torch.Tensor, mask: torch.Tensor, keypoints: torch.Tensor | None = None):
         """levelled (B,C,K,3) keypoints in the levelled frame, mask (B,C) bool -> (B,C) weights summing to 1
-        over each row's observed slots (0 where none is)."""
+        over each row's pushable slots (0 where there is none). With ``keypoints`` (B,C,K,3, camera frame)
+        only slots in view can be pushed (:func:`in_view`): after imagined steps, a slot observed at the
+        first one may have left the image (the world pushes only what it sees)."""
         b, c = mask.shape
+        if keypoints is not None:
+            mask = mask & in_view(keypoints)
         distance = levelled[..., [0, 2]].norm(dim=-1).amin(dim=-1, keepdim=True)  # B,C,1
         features = torch.cat([levelled.flatten(2), distance, self.category_embed.weight.expand(b, -1, -1)], -1)
         score = self.out(self.mlp(features))[..., 0] + self.per_metre * distance[..., 0]
@@ -178,11 +224,22 @@ class PushSelection(nn.Module):
         return weight * mask
 
 
+def in_view(keypoints: torch.Tensor, half_fov_deg: float = 45.0, slack: float = 0.1) -> torch.Tensor:
+    """(B,C,K,3) camera-frame keypoints -> (B,C) bool: some keypoint in front of the camera and inside the
+    image (``CameraConfig.fov_deg`` 90, square images), ``slack`` (tan units) of margin. Every keypoint
+    extracted from an image passes (its pixel is in the image)."""
+    t = math.tan(math.radians(half_fov_deg)) + slack
+    x, y, z = keypoints.unbind(-1)
+    inside = (z > 1e-3) & (x.abs() <= t * z) & (y.abs() <= t * z)
+    return inside.any(dim=-1)
+
+
 class RefusalHead(nn.Module):
     """Whether the world refuses a MoveAhead (the cell ahead blocked): a logit, > 0 for "refused".
 
     From the visual feature (when the engine has one: walls and furniture ahead are in the image), the
-    pitch, and the observed slots (levelled keypoints and category, max-pooled over the slots). It starts
+    pitch, the observed slots (levelled keypoints and category, max-pooled over the slots) and, when the
+    scene's points are given, what :func:`free_ahead` measures of the corridor ahead. It starts
     at "the move succeeds" (a zero last layer, bias -1) and learns from the refusal loss of ``train_nie``
     (binary cross-entropy on whether the camera moved); its choice enters the prediction as a hard one,
     so L_NIE alone does not train it."""
@@ -192,17 +249,22 @@ class RefusalHead(nn.Module):
         self.visual_dim = visual_dim
         self.category_embed = nn.Embedding(NUM_CATEGORIES, embed_dim)
         self.slot = nn.Sequential(nn.Linear(3 * NUM_KEYPOINTS + embed_dim, hidden), nn.ReLU())
-        self.mlp = nn.Sequential(nn.Linear(visual_dim + 2 + hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        self.mlp = nn.Sequential(
+            nn.Linear(visual_dim + 2 + AHEAD_FEATURES + hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1)
+        )
         nn.init.zeros_(self.mlp[-1].weight)
         nn.init.constant_(self.mlp[-1].bias, -1.0)
 
-    def forward(self, levelled, mask, visual, horizon) -> torch.Tensor:
-        """levelled (B,C,K,3), mask (B,C) bool, visual (B,D) or None, horizon (B,) -> (B,) logits."""
+    def forward(self, levelled, mask, visual, horizon, ahead=None) -> torch.Tensor:
+        """levelled (B,C,K,3), mask (B,C) bool, visual (B,D) or None, horizon (B,), ahead (B, AHEAD_FEATURES)
+        from :func:`free_ahead` or None (not measured) -> (B,) logits."""
         b = mask.shape[0]
         slots = self.slot(torch.cat([levelled.flatten(2), self.category_embed.weight.expand(b, -1, -1)], -1))
         pooled = slots.masked_fill(~mask[..., None], 0.0).amax(dim=1)  # ReLU outputs: 0 is the floor
         h = horizon.to(levelled.dtype)
-        parts = [torch.stack([h.sin(), h.cos()], -1), pooled]
+        if ahead is None:
+            ahead = UNMEASURED.to(levelled).expand(b, -1)
+        parts = [torch.stack([h.sin(), h.cos()], -1), ahead.to(levelled.dtype), pooled]
         if self.visual_dim:
             if visual is None:
                 raise UsageError("this ego-exact NIE uses the visual feature; pass visual=(B, visual_dim)")

@@ -113,12 +113,14 @@ class NeuralInteractionEngine(nn.Module):
         mask: torch.Tensor,
         visual: torch.Tensor | None = None,
         camera_pose: torch.Tensor | None = None,
+        scene_points: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """keypoints (B,C,K,3), mask (B,C), visual (B,D) -> predicted keypoints (B,C,A,K,3), zero where
-        a slot is unobserved. ``camera_pose`` (B,4,4) world-from-camera before the action: what the
-        ego-exact engine needs (the others ignore it)."""
+        a slot is unobserved. ``camera_pose`` (B,4,4) world-from-camera before the action and
+        ``scene_points`` (B,N,3), the depth image's points in the camera frame (``ego.depth_points``):
+        what the ego-exact engine takes (the others ignore them)."""
         if self.config.ego_exact:
-            return self.ego_outputs(keypoints, mask, visual, camera_pose)["predicted"]
+            return self.ego_outputs(keypoints, mask, visual, camera_pose, scene_points)["predicted"]
         return self._predict_objects(keypoints, mask, visual)
 
     def ego_outputs(
@@ -127,6 +129,7 @@ class NeuralInteractionEngine(nn.Module):
         mask: torch.Tensor,
         visual: torch.Tensor | None = None,
         camera_pose: torch.Tensor | None = None,
+        scene_points: torch.Tensor | None = None,
     ) -> dict:
         """The ego-exact engine's prediction and what it is made of.
 
@@ -138,8 +141,9 @@ class NeuralInteractionEngine(nn.Module):
         pushed object moves. The latter is the configured predictor's (``predictor``), run on the
         keypoints in the levelled frame (the camera pitched to 0: a push moves objects along the
         floor plane there whatever the pitch), taken back to the camera frame, and weighted by
-        ``push_weight``, a softmax over the observed slots of which one the push reaches:
-        X + w_c (M_a X - X).
+        ``push_weight``, a softmax over the observed slots in view of which one the push reaches:
+        X + w_c (M_a X - X). The refusal head also reads the corridor ahead from ``scene_points``
+        (``ego.free_ahead``) when they are given (without them it reads "nothing seen").
 
         Returns ``predicted`` (B,C,A,K,3), ``refusal_logit`` (B,) and ``push_weight`` (B,C)."""
         if camera_pose is None:
@@ -150,8 +154,9 @@ class NeuralInteractionEngine(nn.Module):
         levelled = torch.einsum("bij,bckj->bcki", level, keypoints) * mask_f[..., None, None]
         objects = self._predict_objects(levelled, mask_f, visual)  # B,C,A,K,3 in the levelled frame
         moved = torch.einsum("bji,bcakj->bcaki", level, objects)  # back to the camera frame
-        weight = self.push_selection(levelled, mask.bool())  # B,C
-        logit = self.refusal(levelled, mask.bool(), visual, horizon)  # B
+        weight = self.push_selection(levelled, mask.bool(), keypoints)  # B,C; slots in view only
+        ahead = None if scene_points is None else ego.free_ahead(scene_points, camera_pose.to(keypoints.device))
+        logit = self.refusal(levelled, mask.bool(), visual, horizon, ahead)  # B
         motion = ego.commanded_motion(horizon)  # B,A,4,4 float64
         still = torch.eye(4, dtype=motion.dtype, device=motion.device)
         ahead = int(Action.MoveAhead)
@@ -239,10 +244,13 @@ class NeuralInteractionEngine(nn.Module):
         pooled = att.out_proj(pooled)  # = the average of the projected outputs when a slot is observed
         return self.summary(pooled).reshape(b, -1) * any_obs.reshape(b, NUM_ACTIONS)[:, :1]
 
-    def forward(self, keypoints, mask, visual=None, camera_pose=None) -> tuple[torch.Tensor, torch.Tensor]:
-        """Returns (predicted keypoints (B,C,A,K,3), features (B, 640)); ``camera_pose`` as for ``predict``."""
+    def forward(
+        self, keypoints, mask, visual=None, camera_pose=None, scene_points=None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns (predicted keypoints (B,C,A,K,3), features (B, 640)); ``camera_pose`` and ``scene_points``
+        as for ``predict``."""
         mask = mask.to(keypoints.dtype)
-        predicted = self.predict(keypoints, mask, visual, camera_pose)
+        predicted = self.predict(keypoints, mask, visual, camera_pose, scene_points)
         return predicted, self.encode(keypoints, predicted, mask.bool())
 
 

@@ -15,6 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from nie_models.ego import depth_points
 from nie_models.encoders import VisualEncoder, _cnn
 from nie_models.gru import gru_sequence
 from nie_models.nie import NUM_ACTIONS, NeuralInteractionEngine, NIEConfig
@@ -95,7 +96,7 @@ class ActorCritic(nn.Module):
         keys = ["rgb", "depth", "goal"]
         keys += ["category"] * (self.config.task == "objplace") + ["segmentation"] * self.config.segmentation
         keys += ["keypoints", "keypoint_mask"] * (self.nie is not None)
-        keys += ["camera_pose"] * (self.nie is not None and self.nie.needs_camera)  # the ego-exact engine's
+        keys += ["camera_pose", "intrinsics"] * (self.nie is not None and self.nie.needs_camera)  # ego-exact
         return tuple(keys)
 
     def initial_state(self, batch: int) -> torch.Tensor:
@@ -125,8 +126,12 @@ class ActorCritic(nn.Module):
                 nie_visual = None
                 if self.nie.config.use_visual:
                     nie_visual = self.nie_encoder(rgb, depth) if self.nie_encoder is not None else visual
-                camera = obs["camera_pose"] if self.nie.needs_camera else None  # world-from-camera (ego-exact)
-                predicted, summary = self.nie(obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual, camera)
+                camera = scene = None
+                if self.nie.needs_camera:  # the ego-exact engine: world-from-camera and the depth's points
+                    camera, scene = obs["camera_pose"], depth_points(obs["depth"][..., 0], obs["intrinsics"])
+                predicted, summary = self.nie(
+                    obs["keypoints"].float(), obs["keypoint_mask"].bool(), nie_visual, camera, scene
+                )
                 aux["nie_predicted"] = predicted
             aux["nie_summary"] = summary
             parts.append(summary.detach() if self.config.nie_detach_summary else summary)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from nie_models.ego import depth_points
 from nie_models.keypoints import extract_keypoints, target_keypoints
 from sim.catalog import CATEGORIES
 
@@ -61,8 +62,8 @@ def engine_inputs(obs: dict, encoder=None) -> dict:
     """What an engine's ``predict`` takes, from a batch of env observations as tensors (``rl.rollout.observe``
     with keypoints, or raw with the keypoint inputs): ``keypoints`` (B,20,8,3), ``mask`` (B,20), ``visual``
     (``encoder(rgb, depth)``, the engine's visual encoder; None without one) and ``camera_pose`` (B,4,4)
-    world-from-camera. For a planner: ``nie_models.imagine.predict_after(engine, **engine_inputs(obs, enc),
-    action=...)``."""
+    world-from-camera and ``scene_points`` (B,N,3), the depth image's points in the camera frame. For a
+    planner: ``nie_models.imagine.predict_after(engine, **engine_inputs(obs, enc), action=...)``."""
     if "keypoints" not in obs:
         obs = add_keypoints(dict(obs))
     visual = None
@@ -73,4 +74,5 @@ def engine_inputs(obs: dict, encoder=None) -> dict:
         "mask": obs["keypoint_mask"].bool(),
         "visual": visual,
         "camera_pose": obs["camera_pose"],
+        "scene_points": depth_points(obs["depth"][..., 0], obs["intrinsics"]),
     }

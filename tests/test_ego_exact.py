@@ -49,6 +49,15 @@ def set_refusal(engine: NeuralInteractionEngine, logit: float) -> None:
         engine.refusal.mlp[-1].bias.fill_(logit)
 
 
+def corridor_episode():
+    """An ObsNav episode with a box in a corridor (as tests/test_rl_nie_inputs.py's)."""
+    from rl.tasks import EpisodeSpec
+
+    corridor = room("corridor", width=4.0, depth=2.0, furniture=[block(1.5, 0.0, 2.0, 1.25)])
+    box = (("Box", 1, 1.75, 1.625, 0),)
+    return EpisodeSpec("obsnav", "corridor-box", corridor, "train", 0, (0.625, 1.625, 0.0), (3.625, 0.375), box)
+
+
 def scene_inputs(b=8, seed=0):
     """Keypoints in front of the camera, some slots observed, cameras at every pitch and random yaws."""
     g = torch.Generator().manual_seed(seed)
@@ -192,26 +201,14 @@ def test_the_frozen_variant_loads_into_an_rl_policy_and_runs_env_steps(tmp_path)
     from rl.env import InteractiveNavEnv
     from rl.nie_inputs import engine_inputs
     from rl.rollout import collect_rollout, observe, reset
-    from rl.tasks import EpisodeSpec
     from train_nie.module import NIEPretraining
 
     path = tmp_path / "ego_exact.pt"
     torch.save(NIEPretraining(TINY_RES, {"ego_exact": True}).export(), path)
     policy = make_policy("nie", "obsnav", TINY_RES, {"checkpoint": str(path), "freeze": True})
     assert policy.nie.needs_camera and policy.nie_frozen and "camera_pose" in policy.input_keys
-    corridor = room("corridor", width=4.0, depth=2.0, furniture=[block(1.5, 0.0, 2.0, 1.25)])
-    spec = EpisodeSpec(
-        "obsnav",
-        "corridor-box",
-        corridor,
-        "train",
-        0,
-        (0.625, 1.625, 0.0),
-        (3.625, 0.375),
-        (("Box", 1, 1.75, 1.625, 0),),
-    )
     envs = gym.vector.SyncVectorEnv(
-        [lambda: InteractiveNavEnv("obsnav", [spec], resolution=TINY_RES, keypoints=True)] * 2,
+        [lambda: InteractiveNavEnv("obsnav", [corridor_episode()], resolution=TINY_RES, keypoints=True)] * 2,
         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
     )
     carry = reset(envs, 0, policy, torch.device("cpu"))
@@ -223,4 +220,33 @@ def test_the_frozen_variant_loads_into_an_rl_policy_and_runs_env_steps(tmp_path)
     assert after.shape == (2, 20, 8, 3) and camera.shape == (2, 4, 4)
     obs = observe(envs.step(np.array([int(Action.RotateLeft)] * 2))[0], torch.device("cpu"), True)
     torch.testing.assert_close(camera, obs["camera_pose"])
+    envs.close()
+
+
+def test_the_variant_trains_jointly_in_rl_from_scratch():
+    """+nie=scratch model.nie_config.ego_exact=true: L_NIE reaches the engine through a PPO update."""
+    import gymnasium as gym
+
+    from nie_models.policy import ActorCritic
+    from nie_models.zoo import model_config
+    from rl.env import InteractiveNavEnv
+    from rl.ppo import PPOConfig, advantages, losses, minibatch
+    from rl.rollout import collect_rollout, reset
+
+    config = model_config("nie", "obsnav", TINY_RES)
+    config.nie_config.ego_exact = True
+    policy = ActorCritic(config)
+    assert policy.learns_nie and "camera_pose" in policy.input_keys
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: InteractiveNavEnv("obsnav", [corridor_episode()], resolution=TINY_RES, keypoints=True)] * 2,
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
+    carry = reset(envs, 0, policy, torch.device("cpu"))
+    rollout, _, _, _ = collect_rollout(policy, envs, carry, steps=4)
+    cfg = PPOConfig()
+    advantages(rollout, cfg)
+    out = losses(policy, minibatch(rollout, torch.arange(2)), cfg)
+    assert torch.isfinite(out["nie"])
+    out["total"].backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.nie.parameters())
     envs.close()

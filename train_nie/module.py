@@ -14,6 +14,7 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
+from nie_models import ego
 from nie_models.checkpoint import FORMAT, load_nie
 from nie_models.encoders import VisualEncoder
 from nie_models.keypoints import NUM_KEYPOINTS, egomotion_keypoints, extract_keypoints, target_keypoints
@@ -69,6 +70,7 @@ class NIEPretraining(L.LightningModule):
         """Keypoints, targets and the reference predictors for a batch; ``keypoints``: other
         masks' (``keypoints_from_categories``) instead of the simulator's."""
         kp = extract_keypoints(batch) if keypoints is None else keypoints
+        scene = ego.depth_points(batch["depth"], batch["intrinsics"]) if self.nie_config.ego_exact else None
         return {
             "keypoints": kp["points"],
             "mask": kp["mask"],
@@ -77,11 +79,12 @@ class NIEPretraining(L.LightningModule):
             "pushed_category": pushed_category(batch),
             "action": batch["action"],
             "camera": batch["camera_before"],  # world-from-camera: what the ego-exact engine takes
+            "scene_points": scene,  # and the depth image's points (ego.depth_points)
         }
 
     def forward(self, batch: dict, prepared: dict) -> tuple[torch.Tensor, torch.Tensor]:
         visual = self.encoder(batch["rgb"], batch["depth"]) if self.encoder is not None else None
-        return self.nie(prepared["keypoints"], prepared["mask"], visual, prepared["camera"])
+        return self.nie(prepared["keypoints"], prepared["mask"], visual, prepared["camera"], prepared["scene_points"])
 
     def _losses(self, batch: dict, references: bool = True) -> dict:
         """{name: (mean L1 per coordinate, counted slots)}: the loss, and with
@@ -92,7 +95,7 @@ class NIEPretraining(L.LightningModule):
         p = self.prepare(batch)
         if self.nie_config.ego_exact:
             visual = self.encoder(batch["rgb"], batch["depth"]) if self.encoder is not None else None
-            outputs = self.nie.ego_outputs(p["keypoints"], p["mask"], visual, p["camera"])
+            outputs = self.nie.ego_outputs(p["keypoints"], p["mask"], visual, p["camera"], p["scene_points"])
             predicted = outputs["predicted"]
         else:
             predicted, _ = self(batch, p)

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from data.dataset import TransitionDataset
+from nie_models import ego
 from nie_models.keypoints import egomotion_keypoints, extract_keypoints, target_keypoints
 from train_nie.module import NIEPretraining
 
@@ -55,8 +56,10 @@ def rollout_errors(module: NIEPretraining, dataset: TransitionDataset, steps: in
         for k in range(1, steps + 1):
             row = rows[k - 1]
             visual = module.encoder(row["rgb"], row["depth"]) if module.encoder is not None else None
-            # the camera pose before step k (the ego-exact engine takes its pitch; the others ignore it)
-            predicted, _ = module.nie(carried, mask, visual, row["camera_before"])
+            # the camera pose before step k and its depth image's points (the ego-exact engine takes them;
+            # the others ignore them)
+            scene = ego.depth_points(row["depth"], row["intrinsics"]) if module.nie.needs_camera else None
+            predicted, _ = module.nie(carried, mask, visual, row["camera_before"], scene)
             carried = predicted[torch.arange(len(first)), :, row["action"]] * mask[..., None, None]
             window = rows[0] | {"pose_after": row["pose_after"], "camera_after": row["camera_after"]}
             target = target_keypoints(window, kp)
