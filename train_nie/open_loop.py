@@ -2,7 +2,7 @@
 
 From each window of K consecutive transitions of one collected episode, the
 keypoints observed at its first step are carried forward: the NIE is fed its
-own prediction of the previous step (with that step's true image and action),
+own prediction of the previous step (with that step's true image, camera pose and action),
 "static" keeps them where they were, and "ego-motion only" applies the true
 camera motion from the first step to step k. The truth after k steps moves each
 keypoint with its object through all k steps (pose after step k ∘ pose before
