@@ -23,6 +23,7 @@ from data.dataset import TransitionDataModule
 from data.readers import load_manifest
 from nie_models.checkpoint import FORMAT
 from train_nie.config import TrainNIEConfig  # (importing it registers the schema conf/train_nie.yaml composes)
+from nie_models import ego
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
 from training.run_folder import RunFolder, check_export, resumable_run
@@ -47,6 +48,8 @@ def _fit(cfg: TrainNIEConfig, run: RunFolder) -> dict:
     dm = TransitionDataModule(data, cfg.batch_size, cfg.num_workers, cfg.max_objects, cfg.seed)
     dm.setup()
     require_splits(dm.datasets, data, example="scenes=kitchens")
+    if cfg.nie.ego_exact:
+        require_ego_geometry(manifest, data)
     model = NIEPretraining(manifest["config"]["resolution"], asdict(cfg.nie), cfg.lr, cfg.weight_decay)
     tensorboard = TensorBoardLogger(out, name="tensorboard", version="")
     fit = resumable_trainer(run, cfg, "val/loss", "min", loggers=(tensorboard,), deterministic="warn")
@@ -70,6 +73,17 @@ def _fit(cfg: TrainNIEConfig, run: RunFolder) -> dict:
             with atomic_path(path) as tmp:  # a killed export leaves the old file, never a torn one
                 torch.save(export, tmp)
     return metrics
+
+
+def require_ego_geometry(manifest: dict, data) -> None:
+    """The ego-exact engine computes the camera's motion with sim.config.ActionConfig's geometry: refuse a
+    dataset collected with other moves, looks or pitch limits."""
+    actions = manifest["config"].get("world", {}).get("actions", {})
+    if ego.EgoGeometry.of(actions) != ego.GEOMETRY:
+        raise UsageError(
+            f"{data}: collected with actions {ego.EgoGeometry.of(actions)}; nie.ego_exact=true computes the "
+            f"camera's motion for {ego.GEOMETRY} only"
+        )
 
 
 def _train(cfg: TrainNIEConfig) -> None:

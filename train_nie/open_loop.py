@@ -2,7 +2,7 @@
 
 From each window of K consecutive transitions of one collected episode, the
 keypoints observed at its first step are carried forward: the NIE is fed its
-own prediction of the previous step (with that step's true image and action),
+own prediction of the previous step (with that step's true image, camera pose and action),
 "static" keeps them where they were, and "ego-motion only" applies the true
 camera motion from the first step to step k. The truth after k steps moves each
 keypoint with its object through all k steps (pose after step k ∘ pose before
@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from data.dataset import TransitionDataset
+from nie_models import ego
 from nie_models.keypoints import egomotion_keypoints, extract_keypoints, target_keypoints
 from train_nie.module import NIEPretraining
 
@@ -55,7 +56,10 @@ def rollout_errors(module: NIEPretraining, dataset: TransitionDataset, steps: in
         for k in range(1, steps + 1):
             row = rows[k - 1]
             visual = module.encoder(row["rgb"], row["depth"]) if module.encoder is not None else None
-            predicted, _ = module.nie(carried, mask, visual)
+            # the camera pose before step k and its depth image's points (the ego-exact engine takes them;
+            # the others ignore them)
+            scene = ego.depth_points(row["depth"], row["intrinsics"]) if module.nie.needs_camera else None
+            predicted, _ = module.nie(carried, mask, visual, row["camera_before"], scene)
             carried = predicted[torch.arange(len(first)), :, row["action"]] * mask[..., None, None]
             window = rows[0] | {"pose_after": row["pose_after"], "camera_after": row["camera_after"]}
             target = target_keypoints(window, kp)
