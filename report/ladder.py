@@ -17,7 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rl.config import RANDOM
+from rl.config import PLANNER, RANDOM
+
+
+def untrained(method: str, runs: list[dict]) -> bool:
+    """The random policy and the planners: no training curve, no rungs (the same row at every budget)."""
+    return method == RANDOM or any((r.get("config") or {}).get("policy") == PLANNER for r in runs)
+
 
 # The paper's Table 1 (ObsNav, SR and SPL %, 10M steps in AI2-THOR): a mark, not a comparison
 PAPER_10M = {"obsnav": {"rgbd": (67.1, 25.7), "nie-scratch": (80.0, 31.3)}}
@@ -26,7 +32,7 @@ SCRIPTED_FILE = "scripted.json"
 
 def rungs_of(records: dict[str, list[dict]]) -> list[int]:
     """The rungs (env-step budgets) every trained record holds, in order; [] for a suite without."""
-    trained = [r for m, rs in records.items() if m != RANDOM for r in rs]
+    trained = [r for m, rs in records.items() if not untrained(m, rs) for r in rs]
     if not trained or any("rungs" not in r for r in trained):
         return []
     common = set.intersection(*({rung["rung"] for rung in r["rungs"]} for r in trained))
@@ -37,7 +43,7 @@ def at_rung(records: dict[str, list[dict]], rung: int) -> dict[str, list[dict]]:
     """The records as they were at ``rung`` env steps: each one's test episodes of that rung's policy."""
     out = {}
     for method, rs in records.items():
-        if method == RANDOM:
+        if untrained(method, rs):  # the same at every budget
             out[method] = rs
             continue
         out[method] = []

@@ -30,8 +30,9 @@ from report.ladder import (
     rungs_of,
     scripted_reference,
     summarise_rungs,
+    untrained,
 )
-from rl.config import RANDOM
+from rl.config import PLANNER, RANDOM
 from rl.plots import plot_curves
 from rl.tasks import TASKS, Rewards
 
@@ -56,6 +57,8 @@ def row_label(record: dict) -> str:
     config = record.get("config") or {}
     if record.get("method") == RANDOM or config.get("policy") == RANDOM:  # a suite's random_baseline
         return "Random policy"
+    if config.get("policy") == PLANNER:
+        return planner_label(config.get("planner") or {})
     model = config.get("model") or {}
     if not model.get("name"):
         return str(record.get("method", "?"))
@@ -76,6 +79,14 @@ def row_label(record: dict) -> str:
     if config.get("init_from"):
         extras.append(f"from {config['init_from']}")
     return f"{label} ({'; '.join(extras)})" if extras else label
+
+
+def planner_label(planner: dict) -> str:
+    """ "Planner (ego-motion only)", "Planner (pybullet)", "Planner (engine bedrooms_64)": the model it searched."""
+    model = planner.get("model", "?")
+    if model == "engine":
+        return f"Planner (engine {Path(str(planner.get('engine', '?'))).stem})"
+    return f"Planner ({'ego-motion only' if model == 'ego' else model})"
 
 
 def row_labels(records: dict[str, list[dict]]) -> dict[str, str]:
@@ -266,7 +277,9 @@ def suite_report(folder: Path) -> str:
     write_json_atomic(folder / "summary.json", summaries)
     records = load_records(folder)
     labels = summaries["labels"]
-    curves = {labels[m]: [r["curve"] for r in records[m]] for m in method_order(records) if m != RANDOM}
+    curves = {
+        labels[m]: [r["curve"] for r in records[m]] for m in method_order(records) if not untrained(m, records[m])
+    }
     if curves:
         plot_curves(curves, folder / "curves.png", f"suite {folder.name}: training curves")
     else:  # only untrained baselines so far: no empty axes, and no stale curves of records since removed

@@ -193,6 +193,7 @@ class EpisodesConfig:
 
 
 RANDOM = "random"  # the method name of a suite's untrained uniform policy (random_baseline: true)
+PLANNER = "planner"  # rl.eval run=planner, and the policy name of a suite's planners: records (no training)
 
 
 @dataclass
@@ -204,6 +205,9 @@ class SuiteSpec:
     task: str = MISSING  # obsnav | objplace (every run's task=)
     seeds: list[int] = MISSING
     methods: dict[str, list[str]] = MISSING  # folder name -> rl.train overrides of that method
+    # methods that train nothing: folder name -> rl.eval run=planner overrides (planner.model=..., rl.planner),
+    # tested on the same episodes with each seed (their CEM draws), recorded beside the trained ones
+    planners: dict[str, list[str]] = field(default_factory=dict)
     # a method's row name in the tables (kept in its records); a method without one is named from what its
     # records hold (the model, the nie option, the engine, reward overrides, init_from: report.tables.row_label)
     labels: dict[str, str] = field(default_factory=dict)
@@ -231,13 +235,15 @@ class SuiteSpec:
         """What the grid's names must be, in one line each, before anything runs."""
         if any(v == MISSING for v in (self.name, self.methods, self.seeds)):
             return  # a schema being composed, not a suite
-        methods = list(self.methods)
+        methods = list(self.methods) + list(self.planners)
         if RANDOM in methods:
             raise UsageError(f"suite {self.name}: {RANDOM!r} is no method to train; say random_baseline: true")
+        if both := sorted(set(self.methods) & set(self.planners)):
+            raise UsageError(f"suite {self.name}: {both} both in methods: and planners:; one name, one method")
         if bad := [m for m in methods if not m or "/" in m or "," in m]:
             raise UsageError(f"suite {self.name}: method names {bad} hold '/' or ','; only= could not name them")
         for key in ("method_seeds", "learned_seg"):
-            if unknown := [m for m in getattr(self, key) if m not in self.methods]:
+            if unknown := [m for m in getattr(self, key) if m not in methods]:
                 raise UsageError(f"suite {self.name}: {key} names {unknown}, not methods; valid: {methods}")
         for seeds in [self.seeds, *self.method_seeds.values()]:
             if not seeds or len(set(seeds)) != len(seeds):

@@ -32,7 +32,7 @@ from data.atomic import atomic_path, own_folder, sha256_of, write_json_atomic
 from nie_models import zoo
 from nie_models.policy import ActorCritic, PolicyConfig
 from rl import checkpoint, episode_file
-from rl.config import RANDOM, EvalConfig, as_eval_config, device_from
+from rl.config import PLANNER, RANDOM, EvalConfig, as_eval_config, device_from
 from rl.env import InteractiveNavEnv
 from rl.episode_file import load_episodes
 from rl.metrics import EPISODE_METRICS, OBJPLACE_METRICS
@@ -385,8 +385,8 @@ def policy_to_evaluate(cfg: EvalConfig, device: torch.device) -> Evaluated:
         task = cfg.task.name
         policy = PlannerPolicy(cfg.planner, task, cfg.resolution, cfg.seed)
         folder = Path(cfg.out or f"runs/rl/{task}-planner-{cfg.planner.model}")
-        names = {"config": {"policy": "planner", "task": {"name": task}, "planner": asdict(cfg.planner)}}
-        return Evaluated(policy, task, folder, {}, {"policy": "planner", "update": None, "global_step": None}, names)
+        names = {"config": {"policy": PLANNER, "task": {"name": task}, "planner": asdict(cfg.planner)}}
+        return Evaluated(policy, task, folder, {}, {"policy": PLANNER, "update": None, "global_step": None}, names)
     run = Path(cfg.run)
     path = checkpoint.policy_file(run, cfg.rung)
     blob = checkpoint.load(path)

@@ -48,6 +48,7 @@ import numpy as np
 import torch
 
 from cli import UsageError
+from nie_models.imagine import predict_after
 from nie_models.keypoints import rigid_inverse
 from rl.metrics import SUCCESS_M
 from rl.nie_inputs import add_keypoints
@@ -374,9 +375,10 @@ class EnginePlanner(EgoPlanner):
         before_cam, after_cam = camera_poses(state.agent, self.height), camera_poses(after, self.height)
         local = transform(rigid_inverse(before_cam), state.points).float()
         visual = None if root["visual"] is None else root["visual"].expand(n, -1)
-        predicted = self.engine.predict(local, state.moving.float(), visual)  # (N, C, A, K, 3)
-        chosen = predicted[torch.arange(n), :, actions]  # (N, C, K, 3), the camera frame after
-        moved = transform(after_cam, chosen.double())
+        # the ego-exact engine computes the camera after the action itself (and may judge a MoveAhead refused)
+        camera = before_cam.double() if self.engine.needs_camera else None
+        chosen, engine_after = predict_after(self.engine, local, state.moving, actions, visual, camera)
+        moved = transform(after_cam if engine_after is None else engine_after, chosen.double())
         return torch.where(state.moving[..., None, None], moved, state.points)
 
 
@@ -405,9 +407,15 @@ class PybulletPlanner(Agent):
 
     def _root(self, obs: dict, seen: dict) -> dict:
         self._sync()
-        return super()._root(obs, seen)
+        return super()._root(obs, seen) | {"costs": {}}  # the world is deterministic: a sequence's cost, once
 
     def evaluate(self, root: dict, seqs: torch.Tensor) -> torch.Tensor:
+        known = root["costs"]
+        todo = sorted({tuple(seq) for seq in seqs.tolist()} - known.keys())
+        known.update(zip(todo, self._rollouts(todo)))
+        return torch.tensor([known[tuple(seq)] for seq in seqs.tolist()], dtype=torch.float64)
+
+    def _rollouts(self, seqs: list[tuple[int, ...]]) -> list[float]:
         from sim._pybullet import pb
 
         world, c = self.copy, self.copy.client
@@ -415,10 +423,10 @@ class PybulletPlanner(Agent):
         agent = world.agent_pose
         cells = world.save_objects()[1]
         costs = []
-        for seq in seqs.tolist():
+        for seq in seqs:
             saved = pb.saveState(physicsClientId=c)
             for a in seq:
-                world.step(SEARCHED[a])
+                world.act(SEARCHED[a])
             costs.append(float(self.cost(self._state(), start_points)[0]))
             pb.restoreState(stateId=saved, physicsClientId=c)
             pb.removeState(saved, physicsClientId=c)
@@ -426,7 +434,7 @@ class PybulletPlanner(Agent):
             for object_id, blocked in cells.items():
                 world.grid.set_object_cells(object_id, blocked)
             world.place_agent(agent.x, agent.y, agent.yaw, agent.horizon, check_free=False)
-        return torch.tensor(costs, dtype=torch.float64)
+        return costs
 
     def _points(self) -> torch.Tensor:
         """Every object as 8 points at its centre, in the slot of its category (the cost reads centres)."""

@@ -55,7 +55,7 @@ from cli import UsageError, code_version, config_group, hydra_command, python_m
 from cli.platform_info import platform_info
 from data.atomic import non_finite, try_lock, write_json_atomic
 from rl import stop
-from rl.config import RANDOM, SuiteConfig, SuiteSpec, as_config
+from rl.config import PLANNER, RANDOM, SuiteConfig, SuiteSpec, as_config
 from rl.run_log import DIAGNOSTICS, read_metrics
 
 CURVE_COLUMNS = ("update", "global_step", "success", "spl", "fdt", "reward", "entropy", "nie_loss")
@@ -84,8 +84,9 @@ def _say(line: str) -> None:
 def plan(suite: SuiteSpec | dict, only: str | list | None) -> list[tuple[str, int]]:
     """(method, seed) of every run of the suite, or of the part ``only`` names."""
     suite = as_suite(suite)
-    seeds = {m: suite.method_seeds.get(m, suite.seeds) for m in suite.methods}
-    runs = [(m, int(s)) for m in suite.methods for s in seeds[m]]
+    methods = [*suite.methods, *suite.planners]
+    seeds = {m: suite.method_seeds.get(m, suite.seeds) for m in methods}
+    runs = [(m, int(s)) for m in methods for s in seeds[m]]
     runs += [(RANDOM, int(s)) for s in suite.seeds] if suite.random_baseline else []
     if only is None:
         return runs
@@ -151,7 +152,8 @@ def needed_inputs(suite: SuiteSpec | dict, runs: list[tuple[str, int]]) -> list[
         suite = SimpleNamespace(**({"learned_seg": [], "segmenter": None} | suite))
     values = {str(a).partition("=")[2] for a in [*suite.train, *suite.eval]}
     for method, _ in runs:
-        values |= {str(a).partition("=")[2] for a in suite.methods.get(method, [])}
+        overrides = [*suite.methods.get(method, []), *(getattr(suite, "planners", None) or {}).get(method, [])]
+        values |= {str(a).partition("=")[2] for a in overrides}
         values |= {suite.segmenter} if method in suite.learned_seg else set()
     return [path for path in suite.prepare if path in values]
 
@@ -279,6 +281,10 @@ def cell_commands(cfg: SuiteConfig, method: str, seed: int) -> list[list[str]]:
     if method == RANDOM:  # nothing to train: the same test episodes, the policy's draws seeded by `seed`
         train = []
         evaluations = [["rl.eval", "run=random", f"task={suite.task}", *suite.eval, f"seed={seed}", f"out={folder}"]]
+    elif method in suite.planners:  # nothing to train either: a search over a model (rl.planner), seeded
+        train = []
+        planner = ["run=planner", f"task={suite.task}", *suite.eval, *suite.planners[method]]  # (may set count=)
+        evaluations = [["rl.eval", *planner, f"seed={seed}", f"out={folder}"]]
     else:
         train = [["rl.train", f"task={suite.task}", *suite.train, *suite.methods[method], f"seed={seed}"]]
         train[0] += [f"out={folder}"] + ([f"eval_at=[{','.join(map(str, rungs))}]"] if rungs else [])
@@ -533,8 +539,12 @@ def make_record(cfg: SuiteConfig, method: str, seed: int, folder: Path, seconds:
 
     suite = cfg.suite
     evaluation = json.loads((folder / "eval_test.json").read_text())
+    untrained = method == RANDOM or method in suite.planners
     if method == RANDOM:
         policy = {"config": {"policy": RANDOM, "task": {"name": suite.task}, "seed": seed}}
+    elif method in suite.planners:  # what rl.eval says of the search and its model
+        planner = evaluation["planner"]
+        policy = {"config": {"policy": PLANNER, "task": {"name": suite.task}, "seed": seed, "planner": planner}}
     else:
         policy = torch.load(folder / "policy.pt", map_location="cpu", weights_only=False)
     learned = {}
@@ -552,10 +562,10 @@ def make_record(cfg: SuiteConfig, method: str, seed: int, folder: Path, seconds:
         "code_version": code_version(),
         "platform": platform_info() | run_threads(policy["config"]),
         "seconds": round(seconds, 1),
-        **({} if method == RANDOM else training_wall(policy)),
+        **({} if untrained else training_wall(policy)),
         "episodes_sha256": episodes_sha256(suite),
         "config": policy["config"],
-        "curve": [] if method == RANDOM else read_curve(folder / "metrics.csv"),
+        "curve": [] if untrained else read_curve(folder / "metrics.csv"),
         "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},
         "episodes": evaluation["episodes"],
         **learned,
@@ -594,7 +604,7 @@ def rung_results(cfg: SuiteConfig, method: str, folder: Path) -> dict:
     import torch
 
     rungs = cfg.suite.eval_at or []
-    if not rungs or method == RANDOM:
+    if not rungs or method == RANDOM or method in cfg.suite.planners:
         return {}
     out = []
     for rung in rungs:

@@ -446,19 +446,7 @@ class World:
     # ------------------------------------------------------------- step ----
     def step(self, action: Action | int | str) -> StepResult:
         action = Action.parse(action)
-        self._require_agent()
-        before = self.observe()
-        success, message, pushed, anomalies, steps = True, "", None, (), 0
-        if action == Action.MoveAhead:
-            success, message = self._move_ahead()
-        elif action in (Action.RotateLeft, Action.RotateRight):
-            self._yaw_quarters = (self._yaw_quarters + (1 if action == Action.RotateLeft else -1)) % 4
-        elif action in (Action.LookDown, Action.LookUp):
-            success, message = self._look(1 if action == Action.LookDown else -1)
-        elif action.is_push:
-            success, message, pushed, anomalies, steps = self._push(action, before)
-        if success and action != Action.End:
-            self._obs = None
+        success, message, pushed, anomalies, steps = self.act(action)
         obs = self.observe()
         return StepResult(
             action=action,
@@ -473,6 +461,25 @@ class World:
             anomalies=anomalies,
             settle_steps=steps,
         )
+
+    def act(self, action: Action | int | str) -> tuple[bool, str, int | None, tuple, int]:
+        """:meth:`step` without the observation after it, for planners that step a copy of the world many
+        times: (success, message, pushed object id, anomalies, physics steps). The world renders only where
+        a push needs to know what is in view."""
+        action = Action.parse(action)
+        self._require_agent()
+        success, message, pushed, anomalies, steps = True, "", None, (), 0
+        if action == Action.MoveAhead:
+            success, message = self._move_ahead()
+        elif action in (Action.RotateLeft, Action.RotateRight):
+            self._yaw_quarters = (self._yaw_quarters + (1 if action == Action.RotateLeft else -1)) % 4
+        elif action in (Action.LookDown, Action.LookUp):
+            success, message = self._look(1 if action == Action.LookDown else -1)
+        elif action.is_push:
+            success, message, pushed, anomalies, steps = self._push(action)
+        if success and action != Action.End:
+            self._obs = None
+        return success, message, pushed, anomalies, steps
 
     def _move_ahead(self) -> tuple[bool, str]:
         di, dj = [(1, 0), (0, 1), (-1, 0), (0, -1)][self._yaw_quarters]
@@ -491,8 +498,11 @@ class World:
         self._look_steps = new
         return True, ""
 
-    def _push(self, action: Action, before: Observation):
-        visible = self.visible_objects(before)
+    def _push(self, action: Action):
+        # (nothing within reach needs no image: the render, the costly part, only when something is near)
+        visible = self.object_distances() <= self.config.actions.reach_m
+        if visible.any():
+            visible = self.visible_objects(self.observe())
         if not visible.any():
             return False, "no visible object within reach", None, (), 0
         distances = np.where(visible, self.object_distances(), np.inf)

@@ -16,7 +16,7 @@ methods:
   rgbd-no-end: [ppo.end_imitation=0]                       # PPO without the End term
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
   nie-scratch: [+nie=scratch]                              # NIE (joint)
-method_seeds: {rgbd-no-end: [0]}
+method_seeds: {rgbd-no-end: [0], planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
 eval_at: [100000]
 random_baseline: true
 train: [episodes=episodes/objplace_d2/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=200,
@@ -35,3 +35,10 @@ prepare:
   checkpoints/nie/bedrooms_64.pt:
     - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
+# no policy at all: search over a dynamics model (rl.planner, rl.eval run=planner), one seed of CEM draws;
+# the pybullet copy of the world (the ceiling) costs about a second a step, so it plays the first 100
+planners:
+  planner-ego: [planner.model=ego]
+  planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt]
+  planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt]
+  planner-pybullet: [planner.model=pybullet, count=100]
