@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 
 from cli import CONF_DIR, UsageError, compose
 from cli.platform_info import same_platform
-from rl.suite import as_suite_config, check_joined, phase_name, plan, prepare, run_suite
+from rl.suite import as_suite_config, cell_commands, check_joined, phase_name, plan, prepare, run_suite
 from rl.suite import record_path as typed_record_path
 
 
@@ -486,3 +486,25 @@ def test_a_scripted_reference_at_100_percent_shows_and_says_what_it_is(tmp_path,
         ]
         assert len(oracle) == 1 and list(oracle[0].get_ydata()) == [100, 100]
         assert ax.get_ylim()[1] > 100
+
+
+def test_a_planner_is_a_method_that_trains_nothing_and_is_recorded_beside_the_others(tmp_path, episodes_file):
+    """planners: run rl.eval run=planner on the suite's test episodes (their own overrides last), no
+    rl.train; the record says which model it searched, has no curve, and names its row by it."""
+    from report.tables import row_label
+
+    cfg = suite_config(tmp_path, episodes_file, only="planner-ego")
+    cfg["suite"]["planners"] = {"planner-ego": ["planner.model=ego", "planner.samples=8", "count=1"]}
+    cfg["suite"]["method_seeds"] = {"planner-ego": [0]}
+    assert plan(cfg["suite"], None)[-1:] == [("planner-ego", 0)]
+    commands = cell_commands(as_suite_config(cfg), "planner-ego", 0)
+    assert len(commands) == 1 and commands[0][:3] == ["rl.eval", "run=planner", "task=objplace"]
+    assert commands[0].index("count=1") > commands[0].index("count=2")  # the planner's own count wins
+    [path] = run_suite(cfg)
+    record = json.loads(path.read_text())
+    assert record["config"]["policy"] == "planner" and record["config"]["planner"]["model"] == "ego"
+    assert record["config"]["planner"]["samples"] == 8 and record["curve"] == [] and "rungs" not in record
+    assert len(record["episodes"]) == 1 and not (path.parent.parent / "metrics.csv").exists()
+    assert row_label(record) == "Planner (ego-motion only)"
+    with pytest.raises(ValueError, match="both in methods: and planners:"):
+        plan(cfg["suite"] | {"planners": {"rgbd": []}}, None)
