@@ -1,4 +1,5 @@
-"""``python -m report dir=results/<suite>`` (a suite's records) or ``runs=[...]`` (evaluated runs).
+"""``python -m report dir=results/<suite>`` (a suite's records), ``runs=[...]`` (evaluated runs) or
+``difficulty=[results/<suite of D1>,...]`` (ObjPlace's difficulty ladder, :mod:`report.difficulty`).
 
 The layer that turns records into tables, verdicts and figures (DESIGN.md: the records-to-tables-to-
 README code is one layer of its own, above the applications). ``dir=``: a suite's committed records
@@ -28,10 +29,20 @@ class ReportConfig:
     split: str = "test"  # without dir: whose eval_<split>.json to gather
     out: str = "runs/report"  # without dir: where the tables go; with it, the cache of probabilities of improvement
     readme: str = "docs/results.md"  # with dir: whose <!-- report results/SUITE --> part to renew
+    # ObjPlace's difficulty ladder: the rungs' suite folders in order (D1, D2, ...), each reported already
+    difficulty: list[str] = field(default_factory=list)
+    difficulty_out: str = "results/objplace_difficulty"  # with difficulty: where its table and figure go
 
 
 def main(argv=None) -> int:
     args = settings(ReportConfig, argv, "report", positional="dir")
+    if args.difficulty:
+        from report.difficulty import difficulty_report
+
+        out = Path(args.difficulty_out)
+        print(difficulty_report([Path(f) for f in args.difficulty], out))
+        print(f"wrote {out}/README.md, difficulty.json, difficulty.png")
+        return 0
     if args.dir:
         results.P_IMPROVEMENT_CACHE = Path(args.out) / "p_improvement_cache.json"
         folder = Path(args.dir)

@@ -17,6 +17,8 @@ methods:
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
   nie-scratch: [+nie=scratch]                              # NIE (joint)
 method_seeds: {rgbd-no-end: [0], planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
+labels: {rgbd: PPO (End term), rgbd-no-end: PPO (no End term), nie-pretrained: "NIE (pretrained, frozen; End term)",
+         nie-scratch: "NIE (joint; End term)"}
 eval_at: [100000]
 random_baseline: true
 train: [episodes=episodes/objplace_d2/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=200,

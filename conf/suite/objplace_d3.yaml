@@ -15,6 +15,8 @@ methods:
   rgbd-from-d2: ['init_from=runs/suites/objplace_d2/rgbd/seed\${seed}/policy.pt']   # PPO, curriculum from D2
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
   nie-scratch: [+nie=scratch]                              # NIE (joint)
+labels: {rgbd: PPO (End term), rgbd-from-d2: "PPO (End term; from the D2 policy)",
+         nie-pretrained: "NIE (pretrained, frozen; End term)", nie-scratch: "NIE (joint; End term)"}
 eval_at: [100000]
 random_baseline: true
 train: [episodes=episodes/objplace_d3/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=500,
