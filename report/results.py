@@ -25,7 +25,7 @@ from cli import MissingInput
 from data.atomic import write_json_atomic
 from report import power
 from rl.config import RANDOM
-from rl.metrics import EFFORT_METRICS
+from rl.metrics import EFFORT_METRICS, OBJPLACE_METRICS
 
 BOOTSTRAP_REPS = 5000
 # a probability of improvement's resample runs a Mann-Whitney test per scene (scipy): seconds per
@@ -203,6 +203,9 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         for key in EFFORT_METRICS:  # None where some records predate the term
             value = float(np.mean([e.get(key, np.nan) for e in episodes]))
             out[m][key] = None if np.isnan(value) else value
+        for key in OBJPLACE_METRICS:  # why ObjPlace agents fail: only where the records hold them
+            if all(key in e for e in episodes):
+                out[m][key] = float(np.mean([e[key] for e in episodes]))
     return out
 
 
@@ -333,6 +336,10 @@ def _num(value: float | None, digits: int) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
 
 
+def _times(value: float | None, factor: float) -> float | None:
+    return None if value is None else value * factor
+
+
 def _pct(value: tuple[float, float, float]) -> str:
     point, low, high = value
     return f"{100 * point:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
@@ -352,10 +359,19 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
         "Masks at test time: the simulator's (ground truth) for every method here; RGB-D-S, RGB-D-K and the",
         "NIEs use them (PPO sees none); a table of learned masks follows where a suite has one.",
         "Collapsed: the runs below half the method's median SR, and their rate with its exact 95 % interval.",
+    ]
+    objplace = any("distractors_moved" in summary[m] for m in rows)
+    if objplace:
+        lines.append(
+            "ObjPlace: distractors moved (objects other than the target moved > 1 cm, per episode) and route "
+            "blocked (% of episodes whose object has no free path to its target at the end)."
+        )
+    lines += [
         "",
         "| method | runs × episodes | SR mean | SR IQM | collapsed | SPL mean | FDT m | P(SR > baseline) "
-        "| SR of each run | steps | pushes | disturbed | displacement m | effort eff. | INS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| SR of each run | steps | pushes | disturbed | displacement m | effort eff. | INS |"
+        + (" distractors moved | route blocked % |" if objplace else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if objplace else ""),
     ]
     for m in rows:
         s = summary[m]
@@ -368,6 +384,11 @@ def markdown(summary: dict, suite: str, labels: dict[str, str], baseline: str = 
             f"| {_num(s.get('steps_mean'), 1)} | {_num(s['pushes'], 1)} | {_num(s['objects_disturbed'], 2)} "
             f"| {_num(s['displacement_m'], 2)} "
             f"| {_num(s['effort_efficiency'], 2)} | {_num(s['ins'], 2)} |"
+            + (
+                f" {_num(s.get('distractors_moved'), 2)} | {_num(_times(s.get('route_blocked'), 100), 1)} |"
+                if objplace
+                else ""
+            )
         )
     versions = sorted({v for s in summary.values() for v in s["code_versions"]})
     lines += [
