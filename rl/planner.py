@@ -31,7 +31,8 @@ radius) or one the world refused before. The cost of a sequence is where it leav
 
 - ObjPlace: the object's distance to the target, plus ``approach_weight`` times the agent's distance
   to the object beyond reach (so that it walks to the object), plus ``distractor_weight`` per metre
-  the other objects moved;
+  the other objects moved, plus ``view_weight`` where the object lies on the target but the imagined
+  camera would not see it whole (End needs it whole in view: the planner steps back or looks to see it);
 - ObsNav: the agent's distance to the goal.
 
 All distances are straight lines: the learnt models know no walls, and the ceiling is given the same
@@ -54,6 +55,7 @@ from rl.metrics import SUCCESS_M
 from rl.nie_inputs import add_keypoints
 from rl.rollout import to_tensors
 from sim.actions import Action
+from sim.camera import calibrate
 from sim.catalog import CATEGORIES
 from sim.vocab import NUM_CATEGORIES
 
@@ -73,6 +75,9 @@ class PlannerConfig:
     elites: int = 8  # the best sequences each refit keeps
     approach_weight: float = 0.3  # ObjPlace: per metre the agent is beyond reach of the object
     distractor_weight: float = 0.2  # ObjPlace: per metre the other objects moved
+    # ObjPlace: the cost of an object on its target (within end_radius_m) that the imagined camera does not
+    # see whole: End needs it whole in view, so the planner steps back or looks to see it (0: off)
+    view_weight: float = 0.1
     end_radius_m: float = 0.15  # End when the seen object (ObjPlace) or the goal (ObsNav) is this close
 
     def __post_init__(self):
@@ -84,7 +89,7 @@ class PlannerConfig:
                 raise UsageError(f"planner.{key}={value!r}; must be an integer >= 1")
         if self.elites > self.samples:
             raise UsageError(f"planner.elites={self.elites} must be <= planner.samples={self.samples}")
-        for key in ("approach_weight", "distractor_weight"):
+        for key in ("approach_weight", "distractor_weight", "view_weight"):
             if not getattr(self, key) >= 0:
                 raise UsageError(f"planner.{key}={getattr(self, key)!r}; must be >= 0")
         if not 0 < self.end_radius_m <= SUCCESS_M:
@@ -163,6 +168,7 @@ class Agent:
         self.cfg = cfg
         self.actions_cfg, self.agent_cfg = world_config.actions, world_config.agent
         self.height, self.grid_m = world_config.camera.height_m, world_config.grid_m
+        self.intrinsics = calibrate(world_config.camera)  # what the renderer draws with
         self.seed = generator_seed
         self.step_seconds: list[float] = []
 
@@ -321,7 +327,21 @@ class Agent:
         agent_gap = (torch.hypot(state.agent[:, 0] - obj[:, 0], state.agent[:, 1] - obj[:, 1]) - reach).clamp(min=0)
         moved = torch.linalg.norm(centre - centres(start[None]), dim=-1) * state.known
         moved[:, self.slot] = 0
-        return to_target + self.cfg.approach_weight * agent_gap + self.cfg.distractor_weight * moved.sum(-1)
+        cost = to_target + self.cfg.approach_weight * agent_gap + self.cfg.distractor_weight * moved.sum(-1)
+        if self.cfg.view_weight:
+            unseen = (to_target <= self.cfg.end_radius_m) & ~self._in_view(state, state.points[:, self.slot])
+            cost = cost + self.cfg.view_weight * unseen
+        return cost
+
+    def _in_view(self, state: Imagined, points: torch.Tensor) -> torch.Tensor:
+        """(N,) whether all of ``points`` (N, K, 3), world frame, project inside the imagined camera's image
+        (a pixel in from its border: a cut-off object's keypoints lie on the border)."""
+        local = transform(rigid_inverse(camera_poses(state.agent, self.height)), points)
+        z = local[..., 2].clamp(min=1e-6)
+        k = self.intrinsics
+        u, v = k.fx * local[..., 0] / z + k.cx, k.fy * local[..., 1] / z + k.cy
+        inside = (u >= 1) & (u <= k.width - 2) & (v >= 1) & (v <= k.height - 2) & (local[..., 2] > 0.05)
+        return inside.all(-1)
 
     def evaluate(self, root: dict, seqs: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError

@@ -129,3 +129,30 @@ def test_the_agents_pose_is_read_from_its_camera(env):
         x, y, yaw, horizon = planner.pose(obs)
         assert (x, y, horizon) == pytest.approx((a.x, a.y, a.horizon), abs=1e-9)
         assert np.isclose(np.remainder(yaw - a.yaw + np.pi, 2 * np.pi) - np.pi, 0, atol=1e-9)
+
+
+def test_an_object_on_its_target_costs_more_where_the_camera_would_not_see_it_whole(env):
+    """The view term: End needs the object whole in view, so a world where it lies on the target but
+    reaches past the image's edge costs view_weight more than one where the camera sees all of it."""
+    from rl.planner import Imagined
+
+    obs, _ = env.reset(options={"episode": 0})
+    planner = make_planner(PlannerConfig(model="ego", view_weight=0.5), env.world.config)
+    planner.reset(env, obs, 0)
+    box = torch.tensor([[dx, dy, dz] for dx in (-0.15, 0.15) for dy in (-0.15, 0.15) for dz in (0.0, 0.3)])
+    ahead = torch.tensor([2.0, 0.0, 0.0]) + box  # 2 m straight ahead of an agent at the origin facing +x
+    beside = torch.tensor([0.3, 0.6, 0.0]) + box  # close on its left: out of a 90 degree view
+    points = torch.zeros(2, 20, 8, 3, dtype=torch.float64)
+    points[0, planner.slot], points[1, planner.slot] = ahead, beside
+    known = torch.zeros(2, 20, dtype=torch.bool)
+    known[:, planner.slot] = True
+    agent = torch.tensor([[0.0, 0.0, 0.0, np.radians(30)]] * 2, dtype=torch.float64)  # looking 30 degrees down
+    state = Imagined(agent, points, known, known)
+    assert planner._in_view(state, points[:, planner.slot]).tolist() == [True, False]
+    for k, where in enumerate((ahead, beside)):  # the target under the object: only the view term is left
+        planner.target = (float(where[:, 0].mean()), float(where[:, 1].mean()))
+        cost = planner.cost(state, points[0])
+        reach = env.world.config.actions.reach_m - 0.25
+        approach = planner.cfg.approach_weight * max(0.0, float(torch.hypot(*where[:, :2].mean(0))) - reach)
+        expected = approach + (0.5 if k == 1 else 0.0)
+        assert float(cost[k]) == pytest.approx(expected, abs=1e-6)

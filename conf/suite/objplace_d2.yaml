@@ -37,10 +37,14 @@ prepare:
   checkpoints/nie/bedrooms_64.pt:
     - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
-# no policy at all: search over a dynamics model (rl.planner, rl.eval run=planner), one seed of CEM draws;
-# the pybullet copy of the world (the ceiling) costs about a second a step, so it plays the first 100
+# no policy at all: search over a dynamics model (rl.planner, rl.eval run=planner), one seed of CEM draws,
+# 32 sequences x 2 iterations a step (bench/planner.py: under 100 ms a step on one core for the learnt
+# engines), on the first 100 test episodes; the pybullet copy of the world (the ceiling, about 0.4 s a
+# step) on the first 50
 planners:
-  planner-ego: [planner.model=ego]
-  planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt]
-  planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt]
-  planner-pybullet: [planner.model=pybullet, count=100]
+  planner-ego: [planner.model=ego, planner.samples=32, planner.iterations=2, count=100]
+  planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt, planner.samples=32,
+                planner.iterations=2, count=100]
+  planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
+                          planner.iterations=2, count=100]
+  planner-pybullet: [planner.model=pybullet, planner.samples=32, planner.iterations=2, count=50]
