@@ -150,7 +150,8 @@ def needed_inputs(suite: SuiteSpec | dict, runs: list[tuple[str, int]]) -> list[
         from types import SimpleNamespace
 
         suite = SimpleNamespace(**({"learned_seg": [], "segmenter": None} | suite))
-    values = {str(a).partition("=")[2] for a in [*suite.train, *suite.eval]}
+    trained = any(method in suite.methods for method, _ in runs)  # the random policy and planners train nothing
+    values = {str(a).partition("=")[2] for a in [*(suite.train if trained else []), *suite.eval]}
     for method, _ in runs:
         overrides = [*suite.methods.get(method, []), *(getattr(suite, "planners", None) or {}).get(method, [])]
         values |= {str(a).partition("=")[2] for a in overrides}
@@ -200,21 +201,34 @@ def check_input(path: str) -> None:
         load_episodes(path)
 
 
-def episode_files(suite: SuiteSpec) -> list[str]:
-    """The episode files the suite's runs train and test on (their ``episodes=`` settings)."""
-    files = [a.partition("=")[2] for a in [*suite.train, *suite.eval] if str(a).startswith("episodes=")]
+def episode_files(suite: SuiteSpec, trained: bool = True) -> list[str]:
+    """The episode files the suite's runs train and test on (their ``episodes=`` settings); ``trained``
+    false: those the untrained methods (the random policy, the planners) test on, the eval's only."""
+    files = [
+        a.partition("=")[2] for a in [*(suite.train if trained else []), *suite.eval] if str(a).startswith("episodes=")
+    ]
     return list(dict.fromkeys(files))
 
 
-def episodes_sha256(suite: SuiteSpec) -> dict[str, str]:
-    return {path: hashlib.sha256(Path(path).read_bytes()).hexdigest() for path in episode_files(suite)}
+def episodes_sha256(suite: SuiteSpec, trained: bool = True) -> dict[str, str]:
+    """{file: its sha256} of :func:`episode_files`; the files of a suite whose runs are all untrained are
+    hashed where they exist (a planner needs no train episodes; the records it checks name theirs)."""
+    files = episode_files(suite, trained)
+    return {
+        path: hashlib.sha256(Path(path).read_bytes()).hexdigest() for path in files if trained or Path(path).exists()
+    }
 
 
 def stale_records(suite: SuiteSpec, records: list[Path]) -> list[str]:
     """Records made on other episodes than the suite's files hold now (a changed ``prepare:`` setting,
     regenerated files): they would be counted as done, and tabled beside runs on the new episodes.
-    Records from before fingerprints were kept can't be checked and pass."""
-    now = episodes_sha256(suite)
+    Records from before fingerprints were kept can't be checked and pass, and so do files not made yet
+    (a suite's planners need no train episodes)."""
+    now = episodes_sha256(suite, trained=False) | {
+        path: hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        for path in episode_files(suite)
+        if Path(path).exists()
+    }
     stale = []
     for path in records:
         made_on = json.loads(path.read_text()).get("episodes_sha256")
@@ -563,7 +577,7 @@ def make_record(cfg: SuiteConfig, method: str, seed: int, folder: Path, seconds:
         "platform": platform_info() | run_threads(policy["config"]),
         "seconds": round(seconds, 1),
         **({} if untrained else training_wall(policy)),
-        "episodes_sha256": episodes_sha256(suite),
+        "episodes_sha256": episodes_sha256(suite, trained=not untrained),
         "config": policy["config"],
         "curve": [] if untrained else read_curve(folder / "metrics.csv"),
         "test": {k: evaluation[k] for k in ("overall", "per_scene", "episodes_file", "split")},

@@ -129,7 +129,7 @@ def test_every_declared_suite_composes_and_plans_its_commands(name, tmp_path, ca
     records = run_suite(cfg)  # says what it would run, runs nothing
     assert len(records) == len(plan(suite, None)) and not (tmp_path / "runs").exists()
     trains = [line for line in capsys.readouterr().out.splitlines() if line.startswith("python -m rl.train")]
-    assert len(trains) == sum(m != "random" for m, _ in plan(suite, None))
+    assert len(trains) == sum(m in suite["methods"] for m, _ in plan(suite, None))  # random, planners: untrained
 
 
 def test_a_suite_that_joins_another_table_with_another_budget_or_test_is_refused():
@@ -174,18 +174,19 @@ def test_records_made_on_other_episodes_stop_the_suite_before_it_counts_them(tmp
     cfg = suite_config(tmp_path, mine / "train.jsonl", only="random/0")
     cfg["suite"]["random_baseline"] = True
     [record] = run_suite(cfg)
+    # (the random policy trains on nothing: its record names the test episodes only)
     assert json.loads(record.read_text())["episodes_sha256"] == {
-        str(mine / f): hashlib.sha256((mine / f).read_bytes()).hexdigest() for f in ("train.jsonl", "test.jsonl")
+        str(mine / "test.jsonl"): hashlib.sha256((mine / "test.jsonl").read_bytes()).hexdigest()
     }
-    original = (mine / "train.jsonl").read_text()
-    (mine / "train.jsonl").write_text(original.splitlines(keepends=True)[0])  # the episodes regenerated
+    original = (mine / "test.jsonl").read_text()
+    (mine / "test.jsonl").write_text(original.splitlines(keepends=True)[0])  # the episodes regenerated
     with pytest.raises(
         ValueError,
-        match=r"1 records were made on other episodes.*seed0.json \(.*train.jsonl "
+        match=r"1 records were made on other episodes.*seed0.json \(.*test.jsonl "
         r"changed since\).*Delete \(or move\) them",
     ):
         run_suite(cfg)
-    (mine / "train.jsonl").write_text(original)
+    (mine / "test.jsonl").write_text(original)
     assert run_suite(cfg) == [record]  # the same episodes again: counted as done
 
 

@@ -15,6 +15,7 @@ methods:
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
 eval_at: [30000, 100000, 150000]
 random_baseline: true
+method_seeds: {planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
 # Its records predate the End term that ppo=paper now holds on ObjPlace: ppo.end_imitation=0 keeps them its runs.
 train: [episodes=episodes/objplace_ladder/train.jsonl, ppo=paper, ppo.end_imitation=0, total_steps=300000, max_episode_steps=100,
         num_envs=8, vector=sync, torch_threads=1, progress=false, checkpoint_every_s=300]
@@ -32,3 +33,12 @@ prepare:
   checkpoints/nie/bedrooms_64.pt:
     - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
+# no policy at all: search over a dynamics model (rl.planner), one seed of CEM draws at the D2 planners'
+# settings (32 sequences x 2 iterations a step), on all 250 test episodes (they are a few steps long)
+planners:
+  planner-ego: [planner.model=ego, planner.samples=32, planner.iterations=2]
+  planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt, planner.samples=32,
+                planner.iterations=2]
+  planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
+                          planner.iterations=2]
+  planner-pybullet: [planner.model=pybullet, planner.samples=32, planner.iterations=2]
