@@ -35,12 +35,10 @@ def read_rung(folder: Path) -> dict:
     summary = json.loads(path.read_text())
     methods = {}
     for method, row in summary["methods"].items():
-        point, low, high = row["success_mean"]
-        methods[method] = {
-            "label": summary["labels"][method],
-            "success": [point, low, high],
-            "runs": len(row.get("per_run_success") or []),
-        }
+        runs = len(row.get("per_run_success") or [])
+        # one run: the bootstrap over runs has no width; its own episodes' Wilson interval says what they pin
+        success = row["per_run_success_wilson"][0] if runs == 1 else row["success_mean"]
+        methods[method] = {"label": summary["labels"][method], "success": list(success), "runs": runs}
     scripted = None
     if (folder / SCRIPTED_FILE).exists():
         record = json.loads((folder / SCRIPTED_FILE).read_text())
@@ -89,9 +87,11 @@ def markdown_difficulty(rungs: dict) -> str:
     paper = ["—"] * (len(rungs) - 1) + [", ".join(f"{m} {v:.1f}" for m, v in PAPER_OBJPLACE_10M.items())]
     lines.append("| the paper, 10M steps in AI2-THOR (its ObjPlace) | " + " | ".join(paper) + " |")
     return (
-        "Test SR % per ObjPlace difficulty rung: the mean over runs x episodes, with the stratified-bootstrap "
-        "95 % interval of the suite's summary (in brackets: the runs; one run's interval covers its episodes "
-        "only, not seeds).\n\n" + "\n".join(lines) + "\n"
+        "Test SR % per ObjPlace difficulty rung: the mean over runs x episodes with the stratified-bootstrap "
+        "95 % interval of the suite's summary; for a method with one run (in brackets: the runs), that run's "
+        "SR with the Wilson interval of its own test episodes, which says nothing of other seeds.\n\n"
+        + "\n".join(lines)
+        + "\n"
     )
 
 

@@ -39,7 +39,9 @@ def test_bad_planner_settings_are_refused():
 
 @pytest.fixture()
 def env(episodes_file):
-    env = InteractiveNavEnv("objplace", episodes_file, {"camera": {"resolution": RL_RES}}, 50, keypoints=True, shuffle=False)
+    env = InteractiveNavEnv(
+        "objplace", episodes_file, {"camera": {"resolution": RL_RES}}, 50, keypoints=True, shuffle=False
+    )
     yield env
     env.close()
 
@@ -77,7 +79,9 @@ def test_the_pybullet_model_predicts_its_own_world_exactly(env):
 
 def test_planning_leaves_the_env_as_it_was_and_an_episode_plays_the_same(env, episodes_file):
     """The same actions with and without planning between them: the same observations at every step."""
-    other = InteractiveNavEnv("objplace", episodes_file, {"camera": {"resolution": RL_RES}}, 50, keypoints=True, shuffle=False)
+    other = InteractiveNavEnv(
+        "objplace", episodes_file, {"camera": {"resolution": RL_RES}}, 50, keypoints=True, shuffle=False
+    )
     planner = make_planner(PlannerConfig(model="pybullet", samples=4, elites=2, iterations=2), env.world.config)
     try:
         obs, _ = env.reset(options={"episode": 1})

@@ -127,6 +127,6 @@ def test_settings_of_run_random_are_refused_with_a_trained_run(tmp_path):
     )
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        f"error: task= is for run=random|planner only: {tmp_path} was trained with its own (rl.eval tests it as trained "
-        "and writes into its folder); drop it"
+        f"error: task= is for run=random|planner only: {tmp_path} was trained with its own "
+        "(rl.eval tests it as trained and writes into its folder); drop it"
     ]

@@ -18,7 +18,8 @@ methods:
   nie-scratch: [+nie=scratch]                              # NIE (joint)
 method_seeds: {rgbd-no-end: [0], planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
 labels: {rgbd: PPO (End term), rgbd-no-end: PPO (no End term), nie-pretrained: "NIE (pretrained, frozen; End term)",
-         nie-scratch: "NIE (joint; End term)"}
+         nie-scratch: "NIE (joint; End term)", planner-nie: "Planner (NIE)",
+         planner-nie-ego-exact: "Planner (NIE, ego-exact)", planner-pybullet: "Planner (pybullet world: the ceiling)"}
 eval_at: [100000]
 random_baseline: true
 train: [episodes=episodes/objplace_d2/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=200,

@@ -15,6 +15,8 @@ methods:
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
 eval_at: [30000, 100000, 150000]
 random_baseline: true
+labels: {planner-nie: "Planner (NIE)", planner-nie-ego-exact: "Planner (NIE, ego-exact)",
+         planner-pybullet: "Planner (pybullet world: the ceiling)"}
 method_seeds: {planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
 # Its records predate the End term that ppo=paper now holds on ObjPlace: ppo.end_imitation=0 keeps them its runs.
 train: [episodes=episodes/objplace_ladder/train.jsonl, ppo=paper, ppo.end_imitation=0, total_steps=300000, max_episode_steps=100,
