@@ -21,9 +21,9 @@ from cli import UsageError, checks, hydra_command
 from data.atomic import atomic_path, write_json_atomic
 from data.dataset import TransitionDataModule
 from data.readers import load_manifest
+from nie_models import ego
 from nie_models.checkpoint import FORMAT
 from train_nie.config import TrainNIEConfig  # (importing it registers the schema conf/train_nie.yaml composes)
-from nie_models import ego
 from train_nie.module import NIEPretraining
 from train_nie.plots import keypoint_figure, loss_curves, sample_predictions
 from training.run_folder import RunFolder, check_export, resumable_run
