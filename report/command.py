@@ -32,6 +32,9 @@ class ReportConfig:
     # ObjPlace's difficulty ladder: the rungs' suite folders in order (D1, D2, ...), each reported already
     difficulty: list[str] = field(default_factory=list)
     difficulty_out: str = "results/objplace_difficulty"  # with difficulty: where its table and figure go
+    # the suites whose planner records to set beside each planner model's benchmark error (report.planners)
+    planners: list[str] = field(default_factory=list)
+    planners_out: str = "results/planners"  # with planners: where its table goes
 
 
 def main(argv=None) -> int:
@@ -42,6 +45,13 @@ def main(argv=None) -> int:
         out = Path(args.difficulty_out)
         print(difficulty_report([Path(f) for f in args.difficulty], out))
         print(f"wrote {out}/README.md, difficulty.json, difficulty.png")
+        return 0
+    if args.planners:
+        from report.planners import planners_report
+
+        out = Path(args.planners_out)
+        print(planners_report([Path(f) for f in args.planners], out))
+        print(f"wrote {out}/README.md, planners.json")
         return 0
     if args.dir:
         results.P_IMPROVEMENT_CACHE = Path(args.out) / "p_improvement_cache.json"
