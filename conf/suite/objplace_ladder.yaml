@@ -36,11 +36,12 @@ prepare:
     - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
 # no policy at all: search over a dynamics model (rl.planner), one seed of CEM draws at the D2 planners'
-# settings (32 sequences x 2 iterations a step), on all 250 test episodes (they are a few steps long)
+# settings (32 sequences x 2 iterations a step), on all 250 test episodes (they are a few steps long);
+# the pybullet copy of the world (about 0.7 s of CPU a step) on the first 50
 planners:
   planner-ego: [planner.model=ego, planner.samples=32, planner.iterations=2]
   planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt, planner.samples=32,
                 planner.iterations=2]
   planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
                           planner.iterations=2]
-  planner-pybullet: [planner.model=pybullet, planner.samples=32, planner.iterations=2]
+  planner-pybullet: [planner.model=pybullet, planner.samples=32, planner.iterations=2, count=50]
