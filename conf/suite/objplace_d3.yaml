@@ -16,7 +16,9 @@ methods:
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
   nie-scratch: [+nie=scratch]                              # NIE (joint)
 labels: {rgbd: PPO (End term), rgbd-from-d2: "PPO (End term; from the D2 policy)",
-         nie-pretrained: "NIE (pretrained, frozen; End term)", nie-scratch: "NIE (joint; End term)"}
+         nie-pretrained: "NIE (pretrained, frozen; End term)", nie-scratch: "NIE (joint; End term)",
+         planner-nie: "Planner (NIE)", planner-nie-ego-exact: "Planner (NIE, ego-exact)"}
+method_seeds: {planner-nie: [0], planner-nie-ego-exact: [0]}
 eval_at: [100000]
 random_baseline: true
 train: [episodes=episodes/objplace_d3/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=500,
@@ -33,3 +35,10 @@ prepare:
   checkpoints/nie/bedrooms_64.pt:
     - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
+# no policy at all (rl.planner) at the D2 planners' settings; 500-step episodes make them costly here,
+# so the first 20 test episodes only: an anecdote, as much as one session's cores allowed
+planners:
+  planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
+                          planner.iterations=2, count=20]
+  planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt, planner.samples=32,
+                planner.iterations=2, count=20]
