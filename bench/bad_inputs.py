@@ -126,7 +126,7 @@ def cases() -> list[Case]:
         Case(
             "rl.eval task= with a trained run",
             ["-m", "rl.eval", "run={w}/trained", "task=objplace"],
-            "task= is for run=random only",
+            "task= is for run=random|planner only",
         ),
         Case(
             "a NaN in a record",
