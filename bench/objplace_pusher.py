@@ -275,8 +275,9 @@ def main() -> None:
                 "platform": platform_info(),
             },
         )
-        partial.unlink(missing_ok=True)
-        print(f"wrote {args.out}")
+        if count == len(env.episodes):  # every episode of the file: nothing left to go on with
+            partial.unlink(missing_ok=True)
+        print(f"wrote {args.out}" + (f" (the first {count} episodes; {partial} kept to go on)" if partial.exists() else ""))
 
 
 if __name__ == "__main__":

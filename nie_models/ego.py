@@ -35,8 +35,6 @@ from sim.actions import Action
 from sim.config import ActionConfig
 from sim.vocab import NUM_CATEGORIES
 
-NUM_ACTIONS = len(Action)
-
 
 @dataclass(frozen=True)
 class EgoGeometry:
@@ -100,7 +98,7 @@ def commanded_motion(horizon: torch.Tensor, geometry: EgoGeometry = GEOMETRY) ->
     h = horizon.double()
     zero = torch.zeros_like(h)
     before = camera_rotation(zero, h)  # B,3,3
-    out = torch.eye(4, dtype=torch.float64, device=h.device).repeat(*h.shape, NUM_ACTIONS, 1, 1)
+    out = torch.eye(4, dtype=torch.float64, device=h.device).repeat(*h.shape, len(Action), 1, 1)
     # MoveAhead: the same rotation, the camera move_m along the world's +x (its heading at yaw 0)
     step = torch.stack([zero + geometry.move_m, zero, zero], dim=-1)  # B,3 world
     out[..., int(Action.MoveAhead), :3, 3] = -(before.transpose(-1, -2) @ step[..., None])[..., 0]

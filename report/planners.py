@@ -96,10 +96,10 @@ def markdown_planners(summary: dict, folders: list[Path]) -> str:
     )
 
 
-def planners_report(folders: list[Path], out: Path) -> str:
+def planners_report(folders: list[Path], out: Path, benchmark: Path = BENCHMARK) -> str:
     from data.atomic import write_json_atomic, write_text_atomic
 
-    summary = summarise_planners(folders)
+    summary = summarise_planners(folders, benchmark)
     if not summary:
         raise MissingInput(f"no planner records (planner-*/seed*.json) in {', '.join(map(str, folders))}")
     text = "# What the engine buys as a planner\n\n" + markdown_planners(summary, folders)

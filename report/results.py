@@ -165,6 +165,14 @@ def _read_cache() -> dict:
         return {}
 
 
+def same_episodes(a: list[dict], b: list[dict]) -> bool:
+    """Whether two methods' records were tested on the same episodes: a probability of improvement pairs
+    their runs scene by scene, which means nothing across episode sets (a planner on the first 100 of
+    250 test episodes is tabled beside the others, not compared)."""
+    ids = {frozenset(e.get("episode_id", k) for k, e in enumerate(r["episodes"])) for r in a + b}
+    return len(ids) == 1
+
+
 def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int = 0) -> dict:
     """Per method: runs, episodes, mean and IQM of SR and SPL with 95 % intervals, FDT, effort, P(SR > baseline)."""
     from rliable import metrics
@@ -186,7 +194,7 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
                 out[m][f"{metric}_{name}"] = value
         if baseline in scores and metric == "success":  # the table's column; SPL's is in the comparisons
             for m in scores:
-                if m != baseline:
+                if m != baseline and same_episodes(records[m], records[baseline]):
                     p = out[m][f"{metric}_p_improvement"] = p_improvement(scores[m], scores[baseline], seed)
                     runs = len(records[m]), len(records[baseline])  # how much that verdict holds (report.power)
                     enough = min(runs) >= MIN_RUNS_FOR_VERDICT
@@ -231,6 +239,7 @@ def summarise_comparisons(
     out = [{"method": m, "versus": b} for m in nies for b in PAPER_BASELINES if b in records]
     if RANDOM in records:  # learnt at all?
         out += [{"method": m, "versus": RANDOM} for m in sorted(records) if m != RANDOM]
+    out = [row for row in out if same_episodes(records[row["method"]], records[row["versus"]])]
     for metric in ("success", "spl"):
         scores = {m: score_matrix(rs, metric) for m, rs in records.items()}
         for row in out:

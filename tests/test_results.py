@@ -149,3 +149,22 @@ def test_the_readmes_obsnav_verdicts_carry_their_label_and_seeds_needed():
     assert f"(P {interval(worse['success_p_improvement'])}; exploratory, 5 runs a side; 3 would do" in readme
     assert worse["success_seeds_needed"] == 3
     assert f"(P {interval(tied['success_p_improvement'])}; exploratory; {tied['success_seeds_needed']} seeds" in readme
+
+
+def test_the_difficulty_and_planner_tables_are_what_the_committed_records_give(tmp_path):
+    """results/objplace_difficulty and results/planners are regenerated from the suites' committed
+    summaries and records (python -m report difficulty=[...] / planners=[...]), and the README quotes them."""
+    from report.difficulty import difficulty_report
+    from report.planners import planners_report
+
+    rungs = [ROOT / "results" / s for s in ("objplace_ladder", "objplace_d2", "objplace_d3")]
+    committed = (ROOT / "results" / "objplace_difficulty" / "README.md").read_text()
+    made = difficulty_report(rungs, tmp_path / "difficulty").replace(str(ROOT) + "/", "")
+    assert made == committed, "rerun: python -m report difficulty=[results/objplace_ladder,...]"
+    committed = (ROOT / "results" / "planners" / "README.md").read_text()
+    benchmark = ROOT / "results" / "dynamics_bedrooms_64"
+    made = planners_report(rungs, tmp_path / "planners", benchmark).replace(str(ROOT) + "/", "")
+    assert made == committed, "rerun: python -m report planners=[results/objplace_ladder,...]"
+    readme = (ROOT / "README.md").read_text()
+    table = committed.split("\n\n")[2]  # the planner table itself
+    assert table in readme, "README.md's planner table is not results/planners/README.md's"
