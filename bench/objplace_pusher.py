@@ -277,7 +277,8 @@ def main() -> None:
         )
         if count == len(env.episodes):  # every episode of the file: nothing left to go on with
             partial.unlink(missing_ok=True)
-        print(f"wrote {args.out}" + (f" (the first {count} episodes; {partial} kept to go on)" if partial.exists() else ""))
+        kept = f" (the first {count} episodes; {partial} kept to go on)" if partial.exists() else ""
+        print(f"wrote {args.out}{kept}")
 
 
 if __name__ == "__main__":
