@@ -112,7 +112,7 @@ def plot_difficulty(rungs: dict, out: Path) -> None:
         ax.errorbar(
             x[at] + offset,
             values[:, 0],
-            yerr=[values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]],
+            yerr=np.clip([values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]], 0, None),  # (rounding)
             marker="o",
             capsize=3,
             label=label,
