@@ -25,6 +25,10 @@ world itself before it makes one (rl.pushing):
   not move the object (another object was in the way of the view) is not
   tried again from there; it re-plans after every push, a deeper search
   where nothing helps;
+- **no going back**: a push that would leave the objects as an earlier push
+  left them (to 5 cm) is not chosen: the search's later pushes read
+  visibility from the geometry, and where that promises a push the rendered
+  view refuses, the object would go back and forth until the steps run out;
 - it calls End when the object is within the success radius, or when no push
   brings it closer; the env truncates at ``--max-steps``.
 
@@ -75,6 +79,10 @@ class Pusher:
     def __init__(self, env: InteractiveNavEnv, depth: int = 3):
         self.env, self.world, self.depth = env, env.world, depth
         self.tabu: set[tuple] = set()  # pushes that did not move what they were made to move, from here
+        # the layouts of the objects it has made so far: a push that would make one again is not chosen,
+        # so that a search whose cheap later pushes (geometry, not a rendered view) promise more than the
+        # world gives cannot send the object back and forth until the steps run out
+        self.layouts: set[tuple] = {self.layout()}
 
     @property
     def object_id(self) -> int:
@@ -82,6 +90,10 @@ class Pusher:
 
     def object_xy(self, object_id: int | None = None) -> np.ndarray:
         return self.world.object_poses()[(object_id or self.object_id) - 1, :2]
+
+    def layout(self) -> tuple:
+        """Where every object stands, to 5 cm."""
+        return tuple(np.round(self.world.object_poses()[:, :2] / 0.05).astype(int).flatten().tolist())
 
     def distance_to_target(self, xy) -> float:
         return object_cost_to_go(self.world.grid, xy, self.env.spec_now.target)
@@ -132,7 +144,7 @@ class Pusher:
                     if push is None:
                         continue
                     ok, disturbed = make_push(self.world, push)
-                    if ok:
+                    if ok and self.layout() not in self.layouts:
                         more = depth - 1 if object_id == self.object_id else depth
                         cost = self._best(more, push.cell) + DISTURB_COST * disturbed * (object_id == self.object_id)
                         turns = min((push.yaw_quarter - round(home.yaw / (math.pi / 2))) % 4, 2)
@@ -202,6 +214,7 @@ class Pusher:
             _step(self.env, push.action)
             if math.dist(before, self.object_xy(push.object_id)) < 0.02:  # the world did not make it as tried
                 self._forbid(push, before)
+            self.layouts.add(self.layout())
 
 
 def pusher_episode(env: InteractiveNavEnv, k: int, depth: int = 3) -> dict:
