@@ -25,10 +25,12 @@ world itself before it makes one (rl.pushing):
   not move the object (another object was in the way of the view) is not
   tried again from there; it re-plans after every push, a deeper search
   where nothing helps;
-- **no going back**: a push that would leave the objects as an earlier push
-  left them (to 5 cm) is not chosen: the search's later pushes read
-  visibility from the geometry, and where that promises a push the rendered
-  view refuses, the object would go back and forth until the steps run out;
+- **no going back and forth**: a push that would leave the objects (to 5 cm)
+  as they were left twice already is not chosen: the search's later pushes
+  read visibility from the geometry, and where that promises a push the
+  rendered view refuses, the object would go back and forth until the steps
+  run out (going back once is allowed: from there a second search sometimes
+  finds the way on);
 - it calls End when the object is within the success radius, or when no push
   brings it closer; the env truncates at ``--max-steps``.
 
@@ -45,6 +47,7 @@ import json
 import math
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
@@ -58,6 +61,7 @@ from sim.actions import Action  # noqa: E402
 
 WALK_COST = 0.01  # metres of object-to-target distance one step of walking is worth
 DISTURB_COST = 0.15  # ... and each other object a push moves by more than rl.pushing.DISTURBED_M
+LAYOUT_VISITS = 2  # a push that would leave the objects as they were left this many times is not chosen
 
 
 class _EpisodeOver(Exception):
@@ -79,10 +83,11 @@ class Pusher:
     def __init__(self, env: InteractiveNavEnv, depth: int = 3):
         self.env, self.world, self.depth = env, env.world, depth
         self.tabu: set[tuple] = set()  # pushes that did not move what they were made to move, from here
-        # the layouts of the objects it has made so far: a push that would make one again is not chosen,
-        # so that a search whose cheap later pushes (geometry, not a rendered view) promise more than the
-        # world gives cannot send the object back and forth until the steps run out
-        self.layouts: set[tuple] = {self.layout()}
+        # how often each layout of the objects was made so far: a push that would make one a third time
+        # is not chosen, so that a search whose cheap later pushes (geometry, not a rendered view) promise
+        # more than the world gives cannot send the object back and forth until the steps run out (once
+        # back is allowed: a second look from where it was sometimes finds the way on)
+        self.layouts: Counter[tuple] = Counter([self.layout()])
 
     @property
     def object_id(self) -> int:
@@ -144,7 +149,7 @@ class Pusher:
                     if push is None:
                         continue
                     ok, disturbed = make_push(self.world, push)
-                    if ok and self.layout() not in self.layouts:
+                    if ok and self.layouts[self.layout()] < LAYOUT_VISITS:
                         more = depth - 1 if object_id == self.object_id else depth
                         cost = self._best(more, push.cell) + DISTURB_COST * disturbed * (object_id == self.object_id)
                         turns = min((push.yaw_quarter - round(home.yaw / (math.pi / 2))) % 4, 2)
@@ -214,7 +219,7 @@ class Pusher:
             _step(self.env, push.action)
             if math.dist(before, self.object_xy(push.object_id)) < 0.02:  # the world did not make it as tried
                 self._forbid(push, before)
-            self.layouts.add(self.layout())
+            self.layouts[self.layout()] += 1
 
 
 def pusher_episode(env: InteractiveNavEnv, k: int, depth: int = 3) -> dict:
