@@ -350,9 +350,33 @@ def _stop_after(args: list[str], signum: int, ready) -> subprocess.CompletedProc
     deadline = time.monotonic() + 300
     while not ready() and time.monotonic() < deadline and process.poll() is None:
         time.sleep(0.5)  # (a loaded machine may take a while to make its first checkpoint)
+    if process.poll() is None and not ready():  # say where it is stuck (the stop is not what failed)
+        where = _stacks_of_group(process.pid)
+        os.killpg(process.pid, signal.SIGKILL)
+        out, err = process.communicate()
+        pytest.fail(f"not ready after 300 s; stderr:\n{err[-2000:]}\n{where}")
     os.killpg(process.pid, signum)
-    out, err = process.communicate(timeout=120)
+    try:
+        out, err = process.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # say where it hangs: every process of its group, and its stacks
+        where = _stacks_of_group(process.pid)
+        os.killpg(process.pid, signal.SIGKILL)
+        out, err = process.communicate()
+        pytest.fail(f"no exit 120 s after {signal.Signals(signum).name}; stderr:\n{err[-2000:]}\n{where}")
     return subprocess.CompletedProcess(args, process.returncode, out, err)
+
+
+def _stacks_of_group(pgid: int) -> str:
+    ps = subprocess.run(["ps", "-o", "pid,stat,etime,args", "-g", str(pgid)], capture_output=True, text=True).stdout
+    spy = Path(sys.executable).with_name("py-spy")
+    stacks = ""
+    if spy.exists():
+        for pid in [line.split()[0] for line in ps.splitlines()[1:]]:
+            dump = subprocess.run([str(spy), "dump", "--pid", pid], capture_output=True, text=True, timeout=60)
+            status = Path(f"/proc/{pid}/status")  # (its signals: one ignored or blocked never arrives)
+            signals = [x for x in status.read_text().splitlines() if x.startswith("Sig")] if status.exists() else []
+            stacks += f"--- {pid}: {' '.join(signals)}\n{dump.stdout}{dump.stderr}"
+    return f"{ps}{stacks}"
 
 
 @pytest.mark.parametrize(
