@@ -24,6 +24,7 @@ MODELS = {
     "planner-ego": ("ego-motion only", "nie.json", "egomotion"),
     "planner-nie": ("NIE", "nie.json", "model"),
     "planner-nie-ego-exact": ("NIE (ego-exact)", "ego_exact.json", "model"),
+    "planner-nie-no-vo": ("NIE w/o VO", "nie_no_vo.json", "model"),
     "planner-pybullet": ("pybullet world (the ceiling)", None, None),
 }
 HORIZONS = ("1", "3", "5")

@@ -16,10 +16,12 @@ methods:
   rgbd-no-end: [ppo.end_imitation=0]                       # PPO without the End term
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
   nie-scratch: [+nie=scratch]                              # NIE (joint)
-method_seeds: {rgbd-no-end: [0], planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
+method_seeds: {rgbd-no-end: [0], planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-nie-no-vo: [0],
+               planner-pybullet: [0]}
 labels: {rgbd: PPO (End term), rgbd-no-end: PPO (no End term), nie-pretrained: "NIE (pretrained, frozen; End term)",
          nie-scratch: "NIE (joint; End term)", planner-nie: "Planner (NIE)",
-         planner-nie-ego-exact: "Planner (NIE, ego-exact)", planner-pybullet: "Planner (pybullet world: the ceiling)"}
+         planner-nie-ego-exact: "Planner (NIE, ego-exact)",
+         planner-nie-no-vo: "Planner (NIE w/o VO)", planner-pybullet: "Planner (pybullet world: the ceiling)"}
 eval_at: [100000]
 random_baseline: true
 train: [episodes=episodes/objplace_d2/train.jsonl, ppo=paper, total_steps=300000, max_episode_steps=200,
@@ -48,4 +50,6 @@ planners:
                 planner.iterations=2, count=100]
   planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
                           planner.iterations=2, count=100]
+  planner-nie-no-vo: [planner.model=engine, planner.engine=checkpoints/nie/no_visual.pt, planner.samples=32,
+                      planner.iterations=2, count=100]
   planner-pybullet: [planner.model=pybullet, planner.samples=32, planner.iterations=2, count=20]

@@ -16,8 +16,10 @@ methods:
 eval_at: [30000, 100000, 150000]
 random_baseline: true
 labels: {planner-nie: "Planner (NIE)", planner-nie-ego-exact: "Planner (NIE, ego-exact)",
+         planner-nie-no-vo: "Planner (NIE w/o VO)",
          planner-pybullet: "Planner (pybullet world: the ceiling)"}
-method_seeds: {planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-pybullet: [0]}
+method_seeds: {planner-ego: [0], planner-nie: [0], planner-nie-ego-exact: [0], planner-nie-no-vo: [0],
+               planner-pybullet: [0]}
 # Its records predate the End term that ppo=paper now holds on ObjPlace: ppo.end_imitation=0 keeps them its runs.
 train: [episodes=episodes/objplace_ladder/train.jsonl, ppo=paper, ppo.end_imitation=0, total_steps=300000, max_episode_steps=100,
         num_envs=8, vector=sync, torch_threads=1, progress=false, checkpoint_every_s=300]
@@ -44,4 +46,6 @@ planners:
                 planner.iterations=2]
   planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
                           planner.iterations=2]
+  planner-nie-no-vo: [planner.model=engine, planner.engine=checkpoints/nie/no_visual.pt, planner.samples=32,
+                      planner.iterations=2]
   planner-pybullet: [planner.model=pybullet, planner.samples=32, planner.iterations=2, count=50]
