@@ -1,7 +1,7 @@
 """What an engine's benchmark error buys as a planner: each planner model's k-step keypoint error (the
-dynamics benchmark's test split) beside its planner's ObjPlace SR at each rung.
+dynamics benchmark's test split) beside its planner's SR at each ObjPlace rung and on the ObsNav ladder.
 
-    python -m report planners=[results/objplace_ladder,results/objplace_d2]
+    python -m report planners=[results/objplace_ladder,results/objplace_d2,results/objplace_d3,results/obsnav_ladder]
 
 Writes ``results/planners/README.md`` and ``planners.json`` (``planners_out=``). The errors come from
 ``results/dynamics_bedrooms_64/<engine>.json`` (``python -m train_nie.benchmark``'s records: the

@@ -163,7 +163,8 @@ def test_the_difficulty_and_planner_tables_are_what_the_committed_records_give(t
     assert made == committed, "rerun: python -m report difficulty=[results/objplace_ladder,...]"
     committed = (ROOT / "results" / "planners" / "README.md").read_text()
     benchmark = ROOT / "results" / "dynamics_bedrooms_64"
-    made = planners_report(rungs, tmp_path / "planners", benchmark).replace(str(ROOT) + "/", "")
+    planned = [*rungs, ROOT / "results" / "obsnav_ladder"]  # (ObsNav's planners beside ObjPlace's rungs)
+    made = planners_report(planned, tmp_path / "planners", benchmark).replace(str(ROOT) + "/", "")
     assert made == committed, "rerun: python -m report planners=[results/objplace_ladder,...]"
     readme = (ROOT / "README.md").read_text()
     table = committed.split("\n\n")[2]  # the planner table itself
