@@ -107,3 +107,28 @@ def test_the_pushers_search_puts_the_world_back(d3_env):
     # (pybullet gives back a reset pose within float rounding: its bodies are kept at their centre of mass)
     assert np.allclose(world.object_poses(), poses, rtol=0, atol=1e-9) and world.agent_pose == agent
     assert all(np.array_equal(world.grid.object_cells(i), c) for i, c in cells.items())
+
+
+def test_the_pusher_never_chooses_a_push_that_makes_a_layout_a_third_time(d3_env):
+    """The layout rule: the push it would choose is passed over once the layout it leaves was made twice."""
+    from rl.pushing import make_push
+
+    bench = _pusher()
+    d3_env.reset(options={"episode": 0})
+    world = d3_env.world
+    pusher = bench.Pusher(d3_env)
+    first = pusher.plan(2)
+    assert first is not None
+    snapshot, agent = world.save_objects(), world.agent_pose
+    assert make_push(world, first)[0]
+    after = pusher.layout()  # where the objects would be left by the push it chose
+    world.restore_objects(snapshot)
+    world.place_agent(agent.x, agent.y, agent.yaw, agent.horizon, check_free=False)
+    pusher.layouts[after] = bench.LAYOUT_VISITS - 1  # made once before: going back once is allowed
+    assert pusher.plan(2) == first
+    pusher.layouts[after] = bench.LAYOUT_VISITS
+    again = pusher.plan(2)
+    assert again != first
+    if again is not None:  # another push, which leaves the objects elsewhere
+        assert make_push(world, again)[0] and pusher.layout() != after
+        world.restore_objects(snapshot)
