@@ -5,7 +5,8 @@
 # known to reach). 2,000 train episodes of the 20 train bedrooms, 250 test episodes of the 5 unseen
 # test bedrooms, the paper's PPO recipe (ppo=paper, with the End term on ObjPlace), 300k env steps a
 # run, tested at 100k too. PPO from scratch, and the curriculum: PPO from objplace_d2's PPO policy of
-# the same seed (init_from; run `python -m rl.suite suite=objplace_d2 only=rgbd` first). The privileged
+# the same seed (init_from; run `python -m rl.suite suite=objplace_d2 only=rgbd` first), and the frozen NIE
+# from objplace_d2's frozen-NIE policy the same way (`only=nie-pretrained` there first). The privileged
 # pusher's record is results/objplace_d3/scripted.json.
 name: objplace_d3
 task: objplace
@@ -15,8 +16,11 @@ methods:
   rgbd-from-d2: ['init_from=runs/suites/objplace_d2/rgbd/seed\${seed}/policy.pt']   # PPO, curriculum from D2
   nie-pretrained: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt]   # NIE (pretrained, frozen)
   nie-scratch: [+nie=scratch]                              # NIE (joint)
+  nie-pretrained-from-d2: [+nie=pretrained, nie.checkpoint=checkpoints/nie/bedrooms_64.pt,
+                           'init_from=runs/suites/objplace_d2/nie-pretrained/seed\${seed}/policy.pt']   # curriculum
 labels: {rgbd: PPO (End term), rgbd-from-d2: "PPO (End term; from the D2 policy)",
          nie-pretrained: "NIE (pretrained, frozen; End term)", nie-scratch: "NIE (joint; End term)",
+         nie-pretrained-from-d2: "NIE (pretrained, frozen; End term; from the D2 policy)",
          planner-nie: "Planner (NIE)", planner-nie-ego-exact: "Planner (NIE, ego-exact)"}
 method_seeds: {planner-nie: [0], planner-nie-ego-exact: [0]}
 eval_at: [100000]
