@@ -1,7 +1,8 @@
 """``python -m rl.episodes task=obsnav split=train count=200``: episode datasets.
 
 Writes ``episodes/<task>/<split>.jsonl`` (one EpisodeSpec per line) and
-``episodes/<task>/<split>.json`` (version, config, counts), both atomically.
+``episodes/<task>/<split>.json`` (version, config, counts, the code version and platform that made
+it), both atomically.
 Episodes cycle over the split's scenes; episode k of scene s draws from a
 seed derived from (seed, task, scene, k). Seeds that give no valid episode
 (ObsNav: not blockable, or not solvable by pushes within the search depth)
@@ -27,7 +28,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cli import UsageError, hydra_command
+from cli import UsageError, code_version, hydra_command
+from cli.platform_info import platform_info
 from data.atomic import own_folder, write_text_atomic
 from rl.config import EpisodesConfig, check_seed  # (importing it registers the schema conf/episodes.yaml composes)
 from rl.episode_file import write
@@ -266,7 +268,9 @@ def _episodes_job(c: EpisodesConfig) -> None:
             progress_path(out, split),
         )
         meta = {"task": task, "split": split, "scenes": c.scenes, "seed": c.seed, "skipped_seeds": skipped}
-        path = write(out, split, episodes, meta | {"generation": asdict(c.generation)})
+        # what made the bytes: a file regenerated elsewhere can differ (a record's digest then no longer matches)
+        made_by = {"code_version": code_version(), "platform": platform_info()}
+        path = write(out, split, episodes, meta | {"generation": asdict(c.generation)} | made_by)
         progress_path(out, split).unlink(missing_ok=True)
     print(f"wrote {len(episodes)} {task} {split} episodes to {path} ({skipped} seeds gave none)")
 

@@ -120,3 +120,24 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path):
         with pytest.raises(UsageError, match=r"out=.*: .*file is a file, not a folder"):
             check_writable(out)
     check_writable(tmp_path / "new" / "episodes")  # made on the way: fine
+
+
+def test_an_episode_file_says_what_code_and_machine_made_it(tmp_path):
+    """The same command can give other bytes with other code or on another machine, and a record keeps only
+    the file's digest: the file's .json names its maker, so a digest that no longer matches can be traced."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from cli import code_version
+    from cli.platform_info import platform_info, same_platform
+
+    command = [sys.executable, "-m", "rl.episodes", "task=obsnav", "split=train", "scenes=bedrooms", "count=1"]
+    command += ["resolution=32", "generation.search_depth=1", "generation.search_cells=2", "progress=false"]
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([*command, f"out={tmp_path}"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    meta = json.loads((tmp_path / "train.json").read_text())
+    assert meta["code_version"] == code_version() and meta["skipped_seeds"] >= 0
+    assert same_platform(meta["platform"], platform_info())
+    assert meta["generation"]["search_cells"] == 2  # the settings as before, beside the maker

@@ -186,6 +186,13 @@ def test_records_made_on_other_episodes_stop_the_suite_before_it_counts_them(tmp
         r"changed since\).*Delete \(or move\) them",
     ):
         run_suite(cfg)
+    # a file rl.episodes regenerated says what made it (other code, or another machine, can give other bytes)
+    meta = json.loads((mine / "test.json").read_text())
+    machine = {"cpu": "Some CPU", "torch_cpu_capability": "AVX2"}
+    made = {"code_version": "pushnav 0.1.0 git abc1234", "platform": machine}
+    (mine / "test.json").write_text(json.dumps(meta | made))
+    with pytest.raises(ValueError, match=r"test.jsonl: now made by pushnav 0.1.0 git abc1234 on Some CPU \(AVX2, "):
+        run_suite(cfg)
     (mine / "test.jsonl").write_text(original)
     assert run_suite(cfg) == [record]  # the same episodes again: counted as done
 
