@@ -169,3 +169,12 @@ def test_the_difficulty_and_planner_tables_are_what_the_committed_records_give(t
     readme = (ROOT / "README.md").read_text()
     table = committed.split("\n\n")[2]  # the planner table itself
     assert table in readme, "README.md's planner table is not results/planners/README.md's"
+
+
+def test_the_regenerated_d2_test_file_gives_the_pusher_every_episode_alike():
+    """D2's records were made on a test file whose bytes its prepare command no longer gives (README,
+    Reproducibility); the deterministic pusher, rerun on the regenerated file, plays all 250 alike."""
+    original = json.loads((ROOT / "results/objplace_d2/scripted.json").read_text())
+    rerun = json.loads((ROOT / "results/reruns/objplace_d2-pusher-regenerated-test.json").read_text())
+    assert original["episodes_sha256"] != rerun["episodes_sha256"]
+    assert len(rerun["episodes"]) == 250 and rerun["episodes"] == original["episodes"]
