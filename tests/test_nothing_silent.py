@@ -341,11 +341,19 @@ def test_a_file_or_a_loop_where_a_folder_belongs_is_one_line(tmp_path, episodes_
 # ---------------------------------------------------------------- Ctrl-C and SIGTERM
 
 
+def _as_from_a_terminal() -> None:
+    """SIGINT at its default, as in a command typed at a terminal. A test run started as a shell's
+    background job (``nohup make test &``) inherits SIGINT ignored, its commands too, and Python then
+    never raises KeyboardInterrupt: the child ran on through the Ctrl-C (the flaky stop test)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _stop_after(args: list[str], signum: int, ready) -> subprocess.CompletedProcess:
     """Run ``python -m args``, stop it with ``signum`` once ``ready()`` holds, and wait for it."""
     process = subprocess.Popen(
         [sys.executable, "-m", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,  # its own group, as a terminal's Ctrl-C reaches every process of the command
+        preexec_fn=_as_from_a_terminal,
     )  # fmt: skip
     deadline = time.monotonic() + 300
     while not ready() and time.monotonic() < deadline and process.poll() is None:
