@@ -219,6 +219,17 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
 
 # The paper's comparisons: each NIE variant against PPO, CPC|A and RGB-D-K, where a suite has them.
 PAPER_BASELINES = ("rgbd", "cpca", "rgbd_k")
+# A curriculum method names where it starts after this (objplace_d3's "nie-pretrained-from-d2" starts
+# from a D2 policy); its fair baseline is PPO that started there too ("rgbd-from-d2").
+CURRICULUM = "-from-"
+
+
+def baselines_of(method: str) -> list[str]:
+    """The methods an NIE method is compared with: the paper's baselines, and for a curriculum method
+    the PPO of the same curriculum."""
+    if CURRICULUM in method:
+        return [*PAPER_BASELINES, "rgbd" + method[method.index(CURRICULUM) :]]
+    return list(PAPER_BASELINES)
 # A verdict needs this many runs on each side: the bootstrap resamples runs within each scene, so with
 # fewer its interval holds no seed-to-seed spread (one run against one gives P's interval a width of 0).
 MIN_RUNS_FOR_VERDICT = 3
@@ -227,7 +238,7 @@ MIN_RUNS_FOR_VERDICT = 3
 def summarise_comparisons(
     records: dict[str, list[dict]], seed: int = 0, summary: dict | None = None, baseline: str = "rgbd"
 ) -> list[dict]:
-    """For each NIE method (``nie...``) against each of :data:`PAPER_BASELINES` in ``records``, and
+    """For each NIE method (``nie...``) against each of its baselines in ``records`` (:func:`baselines_of`), and
     for every method against the random policy where a suite has one (``random``): the probability
     that a run of the method beats a run of the other, on SR and on SPL, with 95 % intervals, and
     what that interval supports: "better" (above 0.5), "worse" (below), or neither; no verdict where
@@ -236,7 +247,7 @@ def summarise_comparisons(
     ``summary`` (:func:`summarise`'s, same records and seed) lends its P(SR > ``baseline``) values:
     the same numbers (one bootstrap per pair), not computed twice (each takes seconds)."""
     nies = sorted(m for m in records if m.startswith("nie"))
-    out = [{"method": m, "versus": b} for m in nies for b in PAPER_BASELINES if b in records]
+    out = [{"method": m, "versus": b} for m in nies for b in baselines_of(m) if b in records]
     if RANDOM in records:  # learnt at all?
         out += [{"method": m, "versus": RANDOM} for m in sorted(records) if m != RANDOM]
     out = [row for row in out if same_episodes(records[row["method"]], records[row["versus"]])]
@@ -271,6 +282,11 @@ def markdown_comparisons(comparisons: list[dict], labels: dict[str, str]) -> str
         "Seeds: the runs a side at which the observed P and its spread would give a 95 % verdict with 80 % power",
         "(report.power; for SR also the classic figure for the difference in mean SR, which a collapsed run",
         f"inflates). Evidence: exploratory below {power.CONFIRMATORY_RUNS} runs a side, confirmatory from there.",
+        *(
+            ["A curriculum NIE (started from another rung's policy) is also compared with PPO started alike."]
+            if any(CURRICULUM in c["versus"] for c in comparisons)
+            else []
+        ),
         "",
         "| method | versus | P(SR better) | SR: 95 % supports | SR: seeds a side (P; mean) "
         "| P(SPL better) | SPL: 95 % supports | SPL: seeds a side | evidence |",

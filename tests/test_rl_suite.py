@@ -261,7 +261,14 @@ def fake_episodes(successes: dict[str, list[float]]) -> list[dict]:
     ]
 
 
-FAKED = {"rgbd": [], "nie-scratch": ["+nie=scratch"], "nie-pretrained": ["+nie=pretrained"], "cpca": ["model=cpca"]}
+FAKED = {
+    "rgbd": [],
+    "nie-scratch": ["+nie=scratch"],
+    "nie-pretrained": ["+nie=pretrained"],
+    "cpca": ["model=cpca"],
+    "rgbd-from-d2": ["init_from=d2/rgbd/policy.pt"],
+    "nie-pretrained-from-d2": ["+nie=pretrained", "init_from=d2/nie-pretrained/policy.pt"],
+}
 
 
 @functools.cache
@@ -516,3 +523,23 @@ def test_a_planner_is_a_method_that_trains_nothing_and_is_recorded_beside_the_ot
     assert row_label(record) == "Planner (ego-motion only)"
     with pytest.raises(ValueError, match="both in methods: and planners:"):
         plan(cfg["suite"] | {"planners": {"rgbd": []}}, None)
+
+
+def test_a_curriculum_nie_is_also_compared_with_ppo_of_the_same_curriculum(tmp_path, monkeypatch):
+    import report.results
+    from report.tables import suite_report
+
+    monkeypatch.setattr(report.results, "BOOTSTRAP_REPS", 300)
+    folder = tmp_path / "res" / "made_up"
+    # PPO from scratch fails, PPO from the D2 policy gets half, the NIE from the D2 policy everything
+    runs = {"rgbd": [0, 0, 0], "rgbd-from-d2": [0.5, 0.5, 0.5], "nie-pretrained-from-d2": [1, 1, 1]}
+    for method, seeds in runs.items():
+        (folder / method).mkdir(parents=True)
+        for seed, v in enumerate(seeds):
+            record = fake_record(method, seed, {"a": [v, v], "b": [v, v]})
+            (folder / method / f"seed{seed}.json").write_text(json.dumps(record))
+    text = suite_report(folder)
+    written = json.loads((folder / "summary.json").read_text())
+    pairs = {(c["method"], c["versus"]) for c in written["comparisons"]}
+    assert pairs == {("nie-pretrained-from-d2", "rgbd"), ("nie-pretrained-from-d2", "rgbd-from-d2")}
+    assert "compared with PPO started alike" in text
