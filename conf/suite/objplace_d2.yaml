@@ -42,11 +42,11 @@ prepare:
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
 # no policy at all: search over a dynamics model (rl.planner, rl.eval run=planner), one seed of CEM draws,
 # 32 sequences x 2 iterations a step (bench/planner.py: under 100 ms a step on one core for the learnt
-# engines), on all 250 test episodes (the NIE) or the first 100 (the other engines);
+# engines), on all 250 test episodes (the NIE and ego-motion only) or the first 100 (the other engines);
 # the pybullet copy of the world (the ceiling, about 0.7 s of CPU a step) on the first 20 only: an
 # anecdote of the ceiling, as much as one session's cores allowed
 planners:
-  planner-ego: [planner.model=ego, planner.samples=32, planner.iterations=2, count=100]
+  planner-ego: [planner.model=ego, planner.samples=32, planner.iterations=2, count=250]
   planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt, planner.samples=32,
                 planner.iterations=2, count=250]
   planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
