@@ -230,6 +230,8 @@ def baselines_of(method: str) -> list[str]:
     if CURRICULUM in method:
         return [*PAPER_BASELINES, "rgbd" + method[method.index(CURRICULUM) :]]
     return list(PAPER_BASELINES)
+
+
 # A verdict needs this many runs on each side: the bootstrap resamples runs within each scene, so with
 # fewer its interval holds no seed-to-seed spread (one run against one gives P's interval a width of 0).
 MIN_RUNS_FOR_VERDICT = 3
