@@ -207,7 +207,9 @@ def summarise(records: dict[str, list[dict]], baseline: str = "rgbd", seed: int 
         out[m]["steps_mean"] = None if np.isnan(steps) else steps
         out[m]["per_run_success"] = [float(np.mean([e["success"] for e in r["episodes"]])) for r in rs]
         out[m] |= power.per_run(rs) | {"collapse": power.collapse_rate(out[m]["per_run_success"])}
-        out[m]["code_versions"] = sorted({r["code_version"] for r in rs})
+        # the code that wrote each record and, where the record keeps it, the code its training ran at
+        trained_at = {v for r in rs for v in r.get("train_code_versions") or [] if v}
+        out[m]["code_versions"] = sorted({r["code_version"] for r in rs} | trained_at)
         for key in EFFORT_METRICS:  # None where some records predate the term
             value = float(np.mean([e.get(key, np.nan) for e in episodes]))
             out[m][key] = None if np.isnan(value) else value

@@ -5,7 +5,7 @@ Both hold the format tag, the run's resolved config, the policy's config
 its weights; ``checkpoint.pt`` adds ``training``: the optimizer's state, the
 update and step reached, and the minibatch generator's state. Files rl.train
 writes also hold ``wall``: the training's wall seconds to that point, summed over
-the invocations that made it, how many there were, and the platforms they ran on
+the invocations that made it, how many there were, the platforms they ran on and the code
 (``rl.train.Run.wall``). ``rl.eval``
 reads either; ``rl.train`` resumes from ``checkpoint.pt``. Files are written to
 a temporary name and renamed, so a kill never leaves a broken one.

@@ -563,7 +563,8 @@ def make_record(cfg: SuiteConfig, method: str, seed: int, folder: Path, seconds:
     ``seconds`` and ``phases_s`` time this invocation of the suite; ``train_s`` is rl.train's own clock,
     summed over the invocations that trained the policy (a killed run's redone work counted once), and
     ``invocations`` how many there were; ``train_platforms`` the platforms they ran on (one, unless the
-    run was resumed on another machine: then ``platform``, the suite's, is only the last one's).
+    run was resumed on another machine: then ``platform``, the suite's, is only the last one's), and
+    ``train_code_versions`` the code they trained at (``code_version`` is the code that wrote the record).
     rl.suite adds where it ran: ``launcher``, ``job_id`` and ``job_starts`` (a requeued job's starts)."""
     import torch
 
@@ -614,12 +615,13 @@ def row_fields(cfg: SuiteConfig, method: str, policy: dict) -> dict:
 
 
 def training_wall(policy: dict) -> dict:
-    """What rl.train's policy.pt says of the training's time and platforms (None where it predates them)."""
+    """What rl.train's policy.pt says of the training's time, platforms and code (None where it predates them)."""
     wall = policy.get("wall", {})
     return {
         "train_s": wall.get("train_s"),
         "invocations": wall.get("invocations"),
         "train_platforms": wall.get("platforms"),
+        "train_code_versions": wall.get("code_versions"),
     }
 
 

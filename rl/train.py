@@ -41,7 +41,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
-from cli import UsageError, fail, hydra_command
+from cli import UsageError, code_version, fail, hydra_command
 from cli.platform_info import platform_info, same_platform
 from data.atomic import own_folder
 from nie_models import zoo
@@ -87,6 +87,9 @@ class Run:
     # the platforms it trained on, each once (cli.platform_info; None: one a checkpoint did not record):
     # one, unless it was resumed elsewhere, and then no rerun gives it back bit for bit
     platforms: list = field(default_factory=list)
+    # the code it trained at, each once (cli.code_version; None: a checkpoint from before this was kept):
+    # a suite record's own code_version is the code that wrote the record, which may be later
+    code_versions: list = field(default_factory=list)
 
     def train_seconds(self) -> float | None:
         if self.seconds_before is None:
@@ -95,7 +98,12 @@ class Run:
 
     def wall(self) -> dict:
         """What policy.pt, checkpoints and rung files say of the time the run took to reach them."""
-        return {"train_s": self.train_seconds(), "invocations": self.invocations, "platforms": self.platforms}
+        return {
+            "train_s": self.train_seconds(),
+            "invocations": self.invocations,
+            "platforms": self.platforms,
+            "code_versions": self.code_versions,
+        }
 
 
 def train(cfg: TrainConfig | dict) -> Path:
@@ -205,7 +213,7 @@ def setup(cfg: TrainConfig | dict, announce: bool = True) -> Run:
     params = [p for p in policy.parameters() if p.requires_grad or thaws]
     optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps, fused=True)  # fused: 5x faster steps on CPU
     run = Run(cfg, out, device, rank, world_size, ppo, num_updates, steps_per_update, policy, optimizer, rng, episodes)
-    run.platforms = [platform_info()]
+    run.platforms, run.code_versions = [platform_info()], [code_version()]
     if ckpt is not None:
         restore(run, ckpt, announce)
     elif cfg.init_from:
@@ -375,6 +383,10 @@ def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
             "the run goes on, but not bit for bit as it would have gone there; its files list both platforms"
         )
     run.platforms = before if not trains or any(same_platform(p, now) for p in before) else [*before, now]
+    codes, code = wall.get("code_versions", [None]), run.code_versions[0]
+    if announce and trains and codes[-1] is not None and codes[-1] != code:
+        print(f"{path} was trained at {codes[-1]}; this is {code}: the run goes on, and its files list both")
+    run.code_versions = codes if not trains or code in codes else [*codes, code]
     if run.rank == 0:  # the other ranks keep their own minibatch order, and start their envs afresh
         run.rng.bit_generator.state = training["rng"]
         run.resume_point = training.get("resume_point")

@@ -199,6 +199,24 @@ def test_a_run_resumed_on_another_platform_says_so_and_lists_both(tmp_path, epis
     assert again["invocations"] == 2 and again["platforms"] == wall["platforms"]
 
 
+def test_a_run_resumed_at_other_code_says_so_and_lists_both(tmp_path, episodes_file, capsys):
+    from cli import code_version
+
+    out = tmp_path / "run"
+    train(config(*args(episodes_file, out, "vector=sync", "total_steps=20")))
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ckpt["wall"]["code_versions"] == [code_version()]
+    ckpt["wall"]["code_versions"] = ["pushnav 0.1.0 git 0000000"]  # as if started at an earlier commit
+    torch.save(ckpt, out / "checkpoint.pt")
+    capsys.readouterr()
+    train(config(*args(episodes_file, out, "vector=sync", "total_steps=40")))
+    assert "was trained at pushnav 0.1.0 git 0000000; this is " in capsys.readouterr().out
+    wall = rl.checkpoint.load(out / "policy.pt")["wall"]
+    assert wall["code_versions"] == ["pushnav 0.1.0 git 0000000", code_version()]
+    train(config(*args(episodes_file, out, "vector=sync", "total_steps=40")))  # finished: nothing more trained
+    assert rl.checkpoint.load(out / "policy.pt")["wall"]["code_versions"] == wall["code_versions"]
+
+
 def test_a_second_run_in_the_same_folder_is_refused_while_the_first_lives(tmp_path, episodes_file):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "rl.train", *args(episodes_file, out, "vector=sync", "total_steps=100000")]

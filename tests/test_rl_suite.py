@@ -87,6 +87,7 @@ def test_a_run_is_trained_evaluated_and_recorded_once(tmp_path, episodes_file, c
     assert 0 < data["train_s"] <= data["phases_s"]["train"] and data["invocations"] == 1  # rl.train's own clock
     [trained_on] = data["train_platforms"]
     assert same_platform(trained_on, data["platform"])
+    assert data["train_code_versions"] == [data["code_version"]]  # trained at the code that wrote the record
     # each rung: the step its policy was kept at, the training's seconds to it, its test
     assert [(r["rung"], r["global_step"]) for r in data["rungs"]] == [(20, 20), (40, 40)]
     assert 0 < data["rungs"][0]["train_s"] < data["rungs"][1]["train_s"] == data["train_s"]
@@ -301,6 +302,8 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
         for seed, successes in enumerate(seeds):
             (folder / method).mkdir(parents=True, exist_ok=True)
             record = fake_record(method, seed, successes)
+            if (method, seed) == ("rgbd", 2):  # trained at an earlier commit than the one that wrote it
+                record["train_code_versions"] = ["pushnav git 0000000"]
             if method == "nie-scratch":  # with learned masks, scene b fails throughout
                 record["episodes_learned_seg"] = fake_episodes({"a": successes["a"], "b": [0, 0]})
                 record["test_learned_seg"] = {"segmenter": "seg.pt"}
@@ -316,6 +319,7 @@ def test_records_make_a_table_with_intervals(tmp_path, monkeypatch):
     assert summary["nie-scratch"]["per_run_success"] == [1.0, 0.75, 1.0]
     text = suite_report(folder)
     assert "| PPO |" in text and "| NIE (joint) |" in text and "(baseline)" in text
+    assert "Code: `pushnav git 0000000`, `pushnav test`." in text  # every code a row's runs were made at
     assert (folder / "curves.png").exists()
     written = json.loads((folder / "summary.json").read_text())
     assert written["methods"]["rgbd"]["runs"] == 3 and list(written["learned_masks"]) == ["nie-scratch"]
