@@ -40,10 +40,11 @@ prepare:
     - [collect, scenes=bedrooms, out=datasets/bedrooms_64, workers=2, progress=false]
     - [train_nie, data=datasets/bedrooms_64, export=checkpoints/nie/bedrooms_64.pt, trainer.enable_progress_bar=false]
 # no policy at all (rl.planner) at the D2 planners' settings; 500-step episodes make them costly here
-# (the NIE planner about 20 s an episode on one core), so the NIE planner on the first 100 test episodes
-# and the ego-exact one on the first 20 only (an anecdote), as much as the sessions' cores allowed
+# (the NIE planner about 8 s an episode on one core), so the NIE planner on all 250 test episodes and
+# the ego-exact one (about 50 s an episode) on the first 20 only (an anecdote), as much as the sessions'
+# cores allowed
 planners:
   planner-nie-ego-exact: [planner.model=engine, planner.engine=checkpoints/nie/ego_exact.pt, planner.samples=32,
                           planner.iterations=2, count=20]
   planner-nie: [planner.model=engine, planner.engine=checkpoints/nie/bedrooms_64.pt, planner.samples=32,
-                planner.iterations=2, count=100]
+                planner.iterations=2, count=250]
