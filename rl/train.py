@@ -31,6 +31,7 @@ the ranks' weights differ at the end.
 from __future__ import annotations
 
 import contextlib
+import operator
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -367,6 +368,12 @@ def read_checkpoint(out: Path, cfg: TrainConfig, num_updates: int) -> dict | Non
     return ckpt
 
 
+def _listed_once(before: list, now, trains: bool, same) -> list:
+    """What a resumed run lists of where (or at which code) it trained: ``now`` added to ``before``
+    when this invocation trains and ``now`` is not there yet (a finished run's rerun adds nothing)."""
+    return before if not trains or any(same(b, now) for b in before) else [*before, now]
+
+
 def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
     path, training = run.out / "checkpoint.pt", ckpt["training"]
     load_state(path, run.policy, ckpt["policy"], run.cfg)
@@ -382,11 +389,11 @@ def restore(run: Run, ckpt: dict, announce: bool = True) -> None:
             f"{before[-1]['torch']}); this is {now['cpu']} ({now['torch_cpu_capability']}, torch {now['torch']}): "
             "the run goes on, but not bit for bit as it would have gone there; its files list both platforms"
         )
-    run.platforms = before if not trains or any(same_platform(p, now) for p in before) else [*before, now]
+    run.platforms = _listed_once(before, now, trains, same_platform)
     codes, code = wall.get("code_versions", [None]), run.code_versions[0]
     if announce and trains and codes[-1] is not None and codes[-1] != code:
         print(f"{path} was trained at {codes[-1]}; this is {code}: the run goes on, and its files list both")
-    run.code_versions = codes if not trains or code in codes else [*codes, code]
+    run.code_versions = _listed_once(codes, code, trains, operator.eq)
     if run.rank == 0:  # the other ranks keep their own minibatch order, and start their envs afresh
         run.rng.bit_generator.state = training["rng"]
         run.resume_point = training.get("resume_point")
